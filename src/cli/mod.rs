@@ -1,0 +1,192 @@
+//! The `grist` command line: `run` a scene's protocol, `check` a scene.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::contact_laws::{ActiveLaw, LawRegistry};
+use crate::particles::ParticleCache;
+use crate::particles::sphere_mass;
+use crate::protocol::report::{BedFacts, RunReport};
+use crate::protocol::{RunError, RunOptions, deposit_and_bond, mix_at};
+use crate::scene::{Scene, load_scene};
+
+/// grist: DEM simulation of granular mixers.
+#[derive(Parser, Debug)]
+#[command(name = "grist", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Deposit, bond and mix at each speed; print power per speed and write power.csv and report.json.
+    Run(RunArgs),
+    /// Validate a scene and print derived quantities and warnings.
+    Check {
+        /// Scene file (RON).
+        scene: PathBuf,
+    },
+}
+
+/// Arguments of `grist run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scene file (RON).
+    pub scene: PathBuf,
+    /// Speeds in rev/s, comma-separated (default: the scene's `mixing.speeds_rev_per_s`).
+    #[arg(long, value_delimiter = ',')]
+    pub speeds: Option<Vec<f64>>,
+    /// Revolutions at speed before measuring (default: the scene's).
+    #[arg(long)]
+    pub spinup_revs: Option<f64>,
+    /// Revolutions measured (default: the scene's).
+    #[arg(long)]
+    pub measure_revs: Option<f64>,
+    /// The paper's protocol: all its speeds (`mixing.all_speeds_rev_per_s`), each measured for
+    /// `mixing.paper_protocol_time_s` seconds.
+    #[arg(long)]
+    pub paper_protocol: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder for power.csv and report.json.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Folder of cached deposited beds.
+    #[arg(long, default_value = ".grist_cache")]
+    pub cache_dir: PathBuf,
+    /// Do not read or write the bed cache.
+    #[arg(long)]
+    pub no_cache: bool,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Run the CLI; the error is printed by `main`, which exits non-zero.
+pub fn run_cli(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Run(args) => run(args).map_err(|e| e.to_string()),
+        Command::Check { scene } => check(&scene),
+    }
+}
+
+fn bad_flag(flag: &str, msg: String) -> RunError {
+    RunError::Other(format!("{flag}: {msg}"))
+}
+
+fn run(args: RunArgs) -> Result<(), RunError> {
+    let scene = load_scene(&args.scene)?;
+    let registry = LawRegistry::default();
+    let mut opts = RunOptions::from_scene(&scene);
+    let mix = &scene.file.mixing;
+    if args.paper_protocol {
+        opts.speeds_rev_per_s = if mix.all_speeds_rev_per_s.is_empty() { mix.speeds_rev_per_s.clone() } else { mix.all_speeds_rev_per_s.clone() };
+    }
+    if let Some(s) = args.speeds {
+        opts.speeds_rev_per_s = s;
+    }
+    if let Some(s) = args.spinup_revs {
+        opts.spinup_revs = s;
+    }
+    if let Some(m) = args.measure_revs {
+        opts.measure_revs = m;
+    }
+    if opts.speeds_rev_per_s.is_empty() {
+        return Err(bad_flag("--speeds", "no speeds given".into()));
+    }
+    for s in &opts.speeds_rev_per_s {
+        if !(s.is_finite() && *s > 0.0) {
+            return Err(bad_flag("--speeds", format!("speeds must be finite and > 0 rev/s, got {s}")));
+        }
+    }
+    if !(opts.spinup_revs.is_finite() && opts.spinup_revs >= 0.0) {
+        return Err(bad_flag("--spinup-revs", format!("must be >= 0, got {}", opts.spinup_revs)));
+    }
+    if !(opts.measure_revs.is_finite() && opts.measure_revs > 0.0) {
+        return Err(bad_flag("--measure-revs", format!("must be > 0, got {}", opts.measure_revs)));
+    }
+    if let Some(0) = args.threads {
+        return Err(bad_flag("--threads", "must be at least 1".into()));
+    }
+    opts.threads = args.threads;
+    opts.cache_dir = if args.no_cache { None } else { Some(args.cache_dir.clone()) };
+    opts.progress = !args.quiet && std::io::stderr().is_terminal();
+    let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
+
+    let (mut sim, snap, dep) = deposit_and_bond(&scene, &registry, &opts)?;
+    let bed = BedFacts::measure(&scene, sim.world.resource::<ParticleCache>());
+    let law = sim.world.resource::<ActiveLaw>().name;
+    let mut results = Vec::new();
+    for &speed in &opts.speeds_rev_per_s {
+        let mut o = opts.clone();
+        if args.paper_protocol && args.measure_revs.is_none() {
+            o.measure_revs = mix.paper_protocol_time_s * speed;
+        }
+        let r = mix_at(&mut sim, &scene, &snap, speed, &o)?;
+        tracing::info!(rev_per_s = speed, power_w = r.power_w, "speed done");
+        results.push(r);
+    }
+    let report = RunReport::new(&scene, law, threads, bed, dep, results);
+    print!("{}", report.table());
+    report.write(&args.out).map_err(RunError::Other)?;
+    println!("wrote {}/power.csv and {}/report.json", args.out.display(), args.out.display());
+    Ok(())
+}
+
+fn check(path: &std::path::Path) -> Result<(), String> {
+    let scene = load_scene(path).map_err(|e| e.to_string())?;
+    print!("{}", describe_scene(&scene));
+    Ok(())
+}
+
+/// Derived quantities and warnings of a valid scene (the output of `grist check`).
+pub fn describe_scene(scene: &Scene) -> String {
+    let f = &scene.file;
+    let mats = scene.materials();
+    let pm = &mats.list[scene.material_id(&f.particles.material) as usize];
+    let mut s = format!("scene {} ({}) is valid\n", f.name, scene.path.display());
+    let dt_c = scene.critical_dt_s();
+    s += &format!("critical time step (PWaveTimeStep at r_min = {:.4} m): {dt_c:.4e} s\n", 0.5 * f.particles.diameter_min_m);
+    s += &format!("time step: {:.4e} s = {:.3} × critical\n", scene.dt_s(), scene.dt_s() / dt_c);
+    let (d0, d1) = (f.particles.diameter_min_m, f.particles.diameter_max_m);
+    // E[d³] for d uniform in [d0, d1]
+    let mean_d3 = if d1 > d0 { (d1.powi(4) - d0.powi(4)) / (4.0 * (d1 - d0)) } else { d0.powi(3) };
+    let solid = f.particles.count as f64 * std::f64::consts::PI / 6.0 * mean_d3;
+    let mass = solid * pm.density_kg_m3;
+    let vol = crate::geometry::drum::drum_volume_m3(&f.drum);
+    s += &format!("particles: {} of {:.1}–{:.1} mm, expected bed mass {mass:.3} kg, solid volume {:.3} dm³\n", f.particles.count, d0 * 1e3, d1 * 1e3, solid * 1e3);
+    s += &format!(
+        "drum volume {:.2} dm³; expected fill at packing 0.6: {:.1}% (bulk {:.2} dm³)\n",
+        vol * 1e3,
+        solid / 0.6 / vol * 100.0,
+        solid / 0.6 * 1e3
+    );
+    let r = 0.25 * (d0 + d1);
+    let adhesion = pm.normal_cohesion_pa * r * r;
+    let weight = sphere_mass(r, pm.density_kg_m3) * glam::DVec3::from_array(f.gravity_m_s2).length();
+    if adhesion > 0.0 {
+        s += &format!("bond strength C·r² at r = {:.2} mm: {adhesion:.4} N = {:.0} × particle weight\n", r * 1e3, adhesion / weight.max(1e-300));
+    }
+    if let Some(a) = &f.agitator {
+        let gap = f.drum.trough_radius_m - a.blade_outer_radius_m;
+        s += &format!("blade tip gap to the trough: {:.1} mm ({:.2} × d_max)\n", gap * 1e3, gap / d1);
+        if gap < d1 {
+            s += "warning: the tip gap is smaller than the particles: spheres can wedge between blade tips and the trough\n";
+        }
+    }
+    if let crate::scene::schema::TimeStepSpec::Fixed { dt_s, .. } = f.time_step {
+        let e_implied = pm.density_kg_m3 * (0.7 * 0.5 * d0 / dt_s).powi(2);
+        if (e_implied / pm.young_modulus_pa - 1.0).abs() > 0.05 {
+            s += &format!(
+                "note: dt = {dt_s:.3e} s equals 0.7·PWaveTimeStep only for E = {:.3e} Pa at r_min (scene E = {:.3e} Pa)\n",
+                e_implied, pm.young_modulus_pa
+            );
+        }
+    }
+    s
+}

@@ -1,0 +1,106 @@
+//! Contact storage owned by the core: which candidate pairs and wall slots touch, their geometry, and
+//! the forces the contact law wrote for them this step. Law-specific history lives beside it, in
+//! [`crate::contact_laws::ContactHistory`], aligned slot for slot.
+//!
+//! Layout (STYLE.md "contacts live in a resource"): particle pairs are the slots of the Verlet list
+//! ([`crate::collision::NeighborList::pairs`]); wall contacts are [`WALL_SLOTS`] fixed slots per particle.
+//! Both are flat arrays, so the hot loops run over dense memory and the force reduction visits every
+//! contact of a particle in one fixed order, whatever the thread count.
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+
+use super::geom::ContactGeom;
+
+/// Wall-contact slots per particle. A sphere touching more wall parts at once than this is reported as
+/// a blow-up (it cannot happen in the drum: at most trough, end wall, blade and arm, or cover).
+pub const WALL_SLOTS: usize = 6;
+
+/// Marker of a free wall slot.
+pub const NO_WALL: u16 = u16::MAX;
+
+/// Whether a slot holds a real contact (Yade's `isReal`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Touch {
+    /// No contact.
+    #[default]
+    None = 0,
+    /// Created this step (Yade's `isFresh`): its law history must be initialised.
+    New = 1,
+    /// Existed on the previous step.
+    Existing = 2,
+}
+
+impl Touch {
+    /// True for a real contact.
+    #[inline]
+    pub fn is_real(self) -> bool {
+        self != Touch::None
+    }
+}
+
+/// Particle–particle contact state, one entry per Verlet-list slot.
+#[derive(Resource, Default, Debug, Clone)]
+pub struct PairContacts {
+    pub touch: Vec<Touch>,
+    /// Normal of the previous step, for the rotation of history vectors.
+    pub normal_prev: Vec<DVec3>,
+    pub geom: Vec<ContactGeom>,
+    /// Force on body 2 (the higher index) \[N\]; body 1 gets the opposite.
+    pub force2: Vec<DVec3>,
+    /// Torque on body 1 and body 2 \[N·m\], lever arms and law moments included.
+    pub torque1: Vec<DVec3>,
+    pub torque2: Vec<DVec3>,
+    /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
+    pub lost: u64,
+}
+
+impl PairContacts {
+    /// Resize every per-slot array to `n` slots (new slots: no contact).
+    pub fn resize(&mut self, n: usize) {
+        self.touch.resize(n, Touch::None);
+        self.normal_prev.resize(n, DVec3::ZERO);
+        self.geom.resize(n, ContactGeom::default());
+        self.force2.resize(n, DVec3::ZERO);
+        self.torque1.resize(n, DVec3::ZERO);
+        self.torque2.resize(n, DVec3::ZERO);
+    }
+
+    /// Number of real contacts.
+    pub fn count_real(&self) -> usize {
+        self.touch.iter().filter(|t| t.is_real()).count()
+    }
+}
+
+/// Particle–wall contact state: slots `p*WALL_SLOTS .. (p+1)*WALL_SLOTS` belong to particle p.
+#[derive(Resource, Default, Debug, Clone)]
+pub struct WallContacts {
+    /// Wall id of the slot, or [`NO_WALL`].
+    pub wall: Vec<u16>,
+    pub touch: Vec<Touch>,
+    pub normal_prev: Vec<DVec3>,
+    pub geom: Vec<ContactGeom>,
+    /// Force on the particle \[N\] (the wall gets the opposite).
+    pub force: Vec<DVec3>,
+    /// Law moment on the particle \[N·m\], lever arm excluded (the wall gets the opposite).
+    pub moment: Vec<DVec3>,
+}
+
+impl WallContacts {
+    /// Resize to `n` particles (new slots are free).
+    pub fn resize(&mut self, n: usize) {
+        let m = n * WALL_SLOTS;
+        self.wall.resize(m, NO_WALL);
+        self.touch.resize(m, Touch::None);
+        self.normal_prev.resize(m, DVec3::ZERO);
+        self.geom.resize(m, ContactGeom::default());
+        self.force.resize(m, DVec3::ZERO);
+        self.moment.resize(m, DVec3::ZERO);
+    }
+
+    /// Number of real wall contacts.
+    pub fn count_real(&self) -> usize {
+        self.touch.iter().filter(|t| t.is_real()).count()
+    }
+}

@@ -1,0 +1,10 @@
+//! Collision detection: Verlet list (broad phase), exact geometry (narrow phase), contact storage.
+
+pub mod contacts;
+pub mod geom;
+pub mod narrow_phase;
+pub mod neighbor_list;
+
+pub use contacts::{NO_WALL, PairContacts, Touch, WALL_SLOTS, WallContacts};
+pub use geom::ContactGeom;
+pub use neighbor_list::NeighborList;

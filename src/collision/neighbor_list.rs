@@ -1,0 +1,270 @@
+//! Broad phase: a Verlet list of candidate particle pairs, built on a uniform cell grid.
+//!
+//! A pair (i, j), i < j, is a candidate when |x_i − x_j| < r_i + r_j + skin at build time. The list is
+//! rebuilt when some particle has moved more than skin/2 since the last build, so no pair that was
+//! left out can touch before the next rebuild (each of the two moved < skin/2). Yade's collider plays
+//! the same role and, like it, does not change the physics (PHYSICS.md §6): contacts are decided by the
+//! exact narrow phase on every candidate pair every step.
+//!
+//! Pairs are stored sorted by (i, j). A rebuild also records, for every new slot, the old slot of the
+//! same pair (`remap`), so that contact state and law history can follow the pair by a merge-join.
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::particles::ParticleCache;
+
+/// Marker for "no old slot" in [`NeighborList::remap`].
+pub const NO_SLOT: u32 = u32::MAX;
+
+/// Candidate pairs and the per-particle incidence lists used to reduce pair forces in a fixed order.
+#[derive(Resource, Default, Debug, Clone)]
+pub struct NeighborList {
+    /// Candidate pairs, sorted lexicographically, i < j.
+    pub pairs: Vec<[u32; 2]>,
+    /// Verlet skin \[m\].
+    pub skin_m: f64,
+    /// Particle positions at the last build.
+    pub pos_at_build: Vec<DVec3>,
+    /// Incidence lists: the slots of particle p are `incidence[start[p]..start[p+1]]`, ascending;
+    /// each entry is `slot << 1 | side`, side 0 when p is body 1 of the pair and 1 when it is body 2.
+    pub incidence_start: Vec<u32>,
+    pub incidence: Vec<u32>,
+    /// Set on the step of a rebuild: new slot → old slot of the same pair, or [`NO_SLOT`].
+    pub remap: Option<Vec<u32>>,
+    /// Number of builds so far.
+    pub builds: u64,
+    /// Request a rebuild on the next step (e.g. after particles were moved by hand).
+    pub force_rebuild: bool,
+}
+
+impl NeighborList {
+    /// A list with the given skin; it builds on the first step.
+    pub fn with_skin(skin_m: f64) -> Self {
+        Self { skin_m, force_rebuild: true, ..Default::default() }
+    }
+
+    /// True when some particle moved more than skin/2 since the last build.
+    pub fn needs_rebuild(&self, pos: &[DVec3]) -> bool {
+        if self.force_rebuild || self.pos_at_build.len() != pos.len() {
+            return true;
+        }
+        let limit2 = (0.5 * self.skin_m).powi(2);
+        // `any` may stop early in any order; its answer does not depend on the order.
+        pos.par_iter().zip(self.pos_at_build.par_iter()).with_min_len(1024).any(|(a, b)| (*a - *b).length_squared() > limit2)
+    }
+
+    /// Rebuild from the current positions and radii.
+    pub fn rebuild(&mut self, pos: &[DVec3], radius: &[f64]) {
+        let new_pairs = build_pairs(pos, radius, self.skin_m);
+        self.remap = Some(merge_remap(&self.pairs, &new_pairs));
+        self.pairs = new_pairs;
+        self.pos_at_build.clear();
+        self.pos_at_build.extend_from_slice(pos);
+        self.build_incidence(pos.len());
+        self.builds += 1;
+        self.force_rebuild = false;
+    }
+
+    fn build_incidence(&mut self, n: usize) {
+        let mut count = vec![0u32; n + 1];
+        for p in &self.pairs {
+            count[p[0] as usize + 1] += 1;
+            count[p[1] as usize + 1] += 1;
+        }
+        for k in 1..=n {
+            count[k] += count[k - 1];
+        }
+        let mut fill = count.clone();
+        self.incidence.clear();
+        self.incidence.resize(2 * self.pairs.len(), 0);
+        for (slot, p) in self.pairs.iter().enumerate() {
+            for side in 0..2 {
+                let q = p[side] as usize;
+                self.incidence[fill[q] as usize] = (slot as u32) << 1 | side as u32;
+                fill[q] += 1;
+            }
+        }
+        self.incidence_start = count;
+    }
+
+    /// Slots and sides of particle `p`.
+    #[inline]
+    pub fn incident(&self, p: usize) -> &[u32] {
+        &self.incidence[self.incidence_start[p] as usize..self.incidence_start[p + 1] as usize]
+    }
+}
+
+/// The uniform grid: particles sorted by cell.
+struct CellGrid {
+    origin: DVec3,
+    inv_cell: f64,
+    dims: [usize; 3],
+    /// `cell_start[c]..cell_start[c+1]` indexes `items` for cell c.
+    cell_start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellGrid {
+    fn new(pos: &[DVec3], cell_m: f64) -> Self {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for p in pos {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        // Keep the grid at most ~8 cells per particle: a far-flung particle must not blow up memory.
+        let mut cell = cell_m;
+        let dims = loop {
+            let ext = (hi - lo) / cell;
+            let d = [ext.x as usize + 1, ext.y as usize + 1, ext.z as usize + 1];
+            if d[0].saturating_mul(d[1]).saturating_mul(d[2]) <= 8 * pos.len() + 64 {
+                break d;
+            }
+            cell *= 1.5;
+        };
+        let inv_cell = 1.0 / cell;
+        let ncell = dims[0] * dims[1] * dims[2];
+        let cell_of: Vec<u32> = pos
+            .iter()
+            .map(|p| {
+                let c = ((*p - lo) * inv_cell).as_uvec3();
+                ((c.z as usize).min(dims[2] - 1) * dims[1] * dims[0]
+                    + (c.y as usize).min(dims[1] - 1) * dims[0]
+                    + (c.x as usize).min(dims[0] - 1)) as u32
+            })
+            .collect();
+        let mut cell_start = vec![0u32; ncell + 1];
+        for &c in &cell_of {
+            cell_start[c as usize + 1] += 1;
+        }
+        for k in 1..=ncell {
+            cell_start[k] += cell_start[k - 1];
+        }
+        let mut fill = cell_start.clone();
+        let mut items = vec![0u32; pos.len()];
+        for (i, &c) in cell_of.iter().enumerate() {
+            items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        Self { origin: lo, inv_cell, dims, cell_start, items }
+    }
+
+    fn coords(&self, p: DVec3) -> [usize; 3] {
+        let c = ((p - self.origin) * self.inv_cell).as_uvec3();
+        [(c.x as usize).min(self.dims[0] - 1), (c.y as usize).min(self.dims[1] - 1), (c.z as usize).min(self.dims[2] - 1)]
+    }
+}
+
+/// All pairs closer than r_i + r_j + skin, sorted by (i, j).
+fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
+    if pos.is_empty() {
+        return Vec::new();
+    }
+    let r_max = radius.iter().cloned().fold(0.0, f64::max);
+    let grid = CellGrid::new(pos, 2.0 * r_max + skin);
+    const CHUNK: usize = 256;
+    let chunks: Vec<Vec<[u32; 2]>> = (0..pos.len().div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|chunk| {
+            let mut out = Vec::with_capacity(CHUNK * 8);
+            let mut neigh: Vec<u32> = Vec::with_capacity(32);
+            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
+                let xi = pos[i];
+                let ri = radius[i] + skin;
+                let [cx, cy, cz] = grid.coords(xi);
+                neigh.clear();
+                for z in cz.saturating_sub(1)..=(cz + 1).min(grid.dims[2] - 1) {
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(grid.dims[1] - 1) {
+                        let row = (z * grid.dims[1] + y) * grid.dims[0];
+                        let x0 = cx.saturating_sub(1);
+                        let x1 = (cx + 1).min(grid.dims[0] - 1);
+                        let a = grid.cell_start[row + x0] as usize;
+                        let b = grid.cell_start[row + x1 + 1] as usize;
+                        for &j in &grid.items[a..b] {
+                            if (j as usize) > i {
+                                let reach = ri + radius[j as usize];
+                                if (pos[j as usize] - xi).length_squared() < reach * reach {
+                                    neigh.push(j);
+                                }
+                            }
+                        }
+                    }
+                }
+                neigh.sort_unstable();
+                out.extend(neigh.iter().map(|&j| [i as u32, j]));
+            }
+            out
+        })
+        .collect();
+    let total = chunks.iter().map(Vec::len).sum();
+    let mut pairs = Vec::with_capacity(total);
+    for c in chunks {
+        pairs.extend(c);
+    }
+    pairs
+}
+
+/// For each new pair, the slot of the same pair in the old list, or [`NO_SLOT`] (both lists sorted).
+fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
+    let mut remap = vec![NO_SLOT; new.len()];
+    let mut k = 0;
+    for (slot, p) in new.iter().enumerate() {
+        while k < old.len() && old[k] < *p {
+            k += 1;
+        }
+        if k < old.len() && old[k] == *p {
+            remap[slot] = k as u32;
+        }
+    }
+    remap
+}
+
+/// Broad-phase system (set `BroadPhase`): rebuild the list when needed; clear last step's remap.
+pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleCache>) {
+    list.remap = None;
+    if list.needs_rebuild(&cache.pos) {
+        list.rebuild(&cache.pos, &cache.radius);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The grid must find exactly the pairs a brute-force O(n²) search finds.
+    #[test]
+    fn cell_grid_matches_brute_force() {
+        let mut pos = Vec::new();
+        let mut radius = Vec::new();
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..600 {
+            pos.push(DVec3::new(rnd() * 0.1, rnd() * 0.05, rnd() * 0.08));
+            radius.push(0.0045 + 0.001 * rnd());
+        }
+        let skin = 0.00225;
+        let fast = build_pairs(&pos, &radius, skin);
+        let mut slow = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let reach = radius[i] + radius[j] + skin;
+                if (pos[i] - pos[j]).length_squared() < reach * reach {
+                    slow.push([i as u32, j as u32]);
+                }
+            }
+        }
+        assert_eq!(fast, slow);
+    }
+
+    #[test]
+    fn remap_follows_pairs() {
+        let old = [[0, 1], [0, 3], [2, 5]];
+        let new = [[0, 1], [0, 2], [2, 5], [3, 4]];
+        assert_eq!(merge_remap(&old, &new), vec![0, NO_SLOT, 2, NO_SLOT]);
+    }
+}

@@ -1,0 +1,404 @@
+//! Contact laws as plugins.
+//!
+//! A law implements [`ContactLaw`]: its parameters (read from the scene's `contact_law.params`), its
+//! per-contact history type, and three functions — new-contact physics, bonding, and the force
+//! computation. [`ContactLawPlugin<L>`] then registers, for that law only:
+//! - `ContactHistory<L::History>` (a resource aligned slot for slot with the core's contact arrays),
+//! - [`remap_history::<L>`] in `BroadPhase` (history follows pairs across Verlet rebuilds),
+//! - [`init_contacts_and_bonds::<L>`] in `Bonds` (new contacts get physics; bonds form),
+//! - [`apply_contact_law::<L>`] in `Forces`.
+//!
+//! A scene picks its law by name through a [`LawRegistry`]; adding a law means implementing the trait
+//! and calling [`LawRegistry::register`] — no edit of grist's own code (see `tests/plugin_law.rs`).
+
+pub mod coh_frict;
+pub mod linear_dashpot;
+
+use std::fmt::Debug;
+use std::marker::PhantomData;
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+use rayon::prelude::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::collision::{ContactGeom, NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
+use crate::dynamics::StepControl;
+use crate::geometry::Walls;
+use crate::materials::{Material, Materials};
+use crate::measurement::Health;
+use crate::particles::ParticleCache;
+use crate::schedule::StepSystems;
+use crate::sim::{Sim, SimPlugin};
+
+/// What a law knows about the two bodies of a contact besides its geometry.
+#[derive(Clone, Copy, Debug)]
+pub struct PairInfo<'a> {
+    pub mat1: &'a Material,
+    pub mat2: &'a Material,
+    pub mat_ids: (u16, u16),
+    /// \[kg\]; `f64::INFINITY` for a wall.
+    pub mass1_kg: f64,
+    pub mass2_kg: f64,
+    pub ori1: DQuat,
+    pub ori2: DQuat,
+    /// \[rad/s\]
+    pub ang_vel1: DVec3,
+    pub ang_vel2: DVec3,
+    /// Body 1 is a wall part.
+    pub wall: bool,
+}
+
+impl PairInfo<'_> {
+    /// Reduced mass m1 m2 / (m1 + m2) \[kg\] (= m2 against a wall).
+    pub fn reduced_mass_kg(&self) -> f64 {
+        if self.mass1_kg.is_infinite() { self.mass2_kg } else { self.mass1_kg * self.mass2_kg / (self.mass1_kg + self.mass2_kg) }
+    }
+}
+
+/// Result of one law evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LawOutcome {
+    /// The contact carries `force2` on body 2 (body 1 gets −force2 at the contact point) and the pure
+    /// moment `moment2` on body 2 (body 1 gets −moment2).
+    Keep { force2: DVec3, moment2: DVec3 },
+    /// The contact ends this step and applies no force (Yade's `requestErase`).
+    Erase,
+}
+
+/// A contact force law.
+pub trait ContactLaw: Send + Sync + 'static {
+    /// Name the scene uses in `contact_law.name`.
+    const NAME: &'static str;
+    /// Parameters, built once from the scene.
+    type Params: Send + Sync + Clone + Debug + 'static;
+    /// Per-contact state carried from step to step.
+    type History: Copy + Default + Send + Sync + Debug + Serialize + DeserializeOwned + PartialEq + 'static;
+
+    /// Parse `contact_law.params` (a RON value) with access to the scene's materials.
+    fn params_from_scene(value: &ron::Value, materials: &Materials) -> Result<Self::Params, String>;
+
+    /// Physics of a contact on the step it is created (Yade's Ip2 on a new interaction).
+    fn init(params: &Self::Params, pair: &PairInfo, geom: &ContactGeom) -> Self::History;
+
+    /// Turn the contact into a bond if the materials allow it (setCohesionNow / OnNewContacts).
+    /// Default: the law has no bonds.
+    fn bond(_params: &Self::Params, _pair: &PairInfo, _geom: &ContactGeom, _h: &mut Self::History) {}
+
+    /// Whether the contact is currently bonded. Default: never.
+    fn is_bonded(_h: &Self::History) -> bool {
+        false
+    }
+
+    /// Force and moment of this step; may update the history or end the contact.
+    fn compute(params: &Self::Params, pair: &PairInfo, geom: &ContactGeom, h: &mut Self::History, dt_s: f64) -> LawOutcome;
+}
+
+/// The law's parameters as a resource.
+#[derive(Resource, Clone, Debug)]
+pub struct LawParams<L: ContactLaw>(pub L::Params);
+
+/// Per-contact history of law `L`, aligned with [`PairContacts`] and [`WallContacts`].
+#[derive(Resource, Debug, Clone)]
+pub struct ContactHistory<L: ContactLaw> {
+    pub pair: Vec<L::History>,
+    pub wall: Vec<L::History>,
+    _law: PhantomData<L>,
+}
+
+impl<L: ContactLaw> Default for ContactHistory<L> {
+    fn default() -> Self {
+        Self { pair: Vec::new(), wall: Vec::new(), _law: PhantomData }
+    }
+}
+
+/// Which law is active, with type-erased access to its history for snapshots and reports.
+#[derive(Resource, Clone, Copy)]
+pub struct ActiveLaw {
+    pub name: &'static str,
+    /// Serialise the history (postcard bytes); `keep` restricts the pair history to those slots.
+    pub save_history: fn(&World, Option<&[usize]>) -> Vec<u8>,
+    /// Restore a history saved by `save_history` of the same law.
+    pub load_history: fn(&mut World, &[u8]) -> Result<(), String>,
+    /// Number of bonded particle pairs.
+    pub count_bonds: fn(&World) -> usize,
+}
+
+/// Registers law `L` in a [`Sim`].
+pub struct ContactLawPlugin<L: ContactLaw> {
+    pub params: L::Params,
+}
+
+impl<L: ContactLaw> ContactLawPlugin<L> {
+    /// A plugin for `L` with the given parameters.
+    pub fn new(params: L::Params) -> Self {
+        Self { params }
+    }
+}
+
+impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
+    fn build(&self, sim: &mut Sim) {
+        sim.world.insert_resource(LawParams::<L>(self.params.clone()));
+        sim.world.insert_resource(ContactHistory::<L>::default());
+        sim.world.insert_resource(ActiveLaw {
+            name: L::NAME,
+            save_history: save_history::<L>,
+            load_history: load_history::<L>,
+            count_bonds: count_bonds::<L>,
+        });
+        sim.schedule.add_systems((
+            remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
+            init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
+            apply_contact_law::<L>.in_set(StepSystems::Forces),
+        ));
+    }
+
+    fn name(&self) -> &str {
+        L::NAME
+    }
+}
+
+fn save_history<L: ContactLaw>(world: &World, keep: Option<&[usize]>) -> Vec<u8> {
+    let h = world.resource::<ContactHistory<L>>();
+    let pair: Vec<L::History> = match keep {
+        Some(k) => k.iter().map(|&i| h.pair[i]).collect(),
+        None => h.pair.clone(),
+    };
+    postcard::to_stdvec(&(&pair, &h.wall)).expect("history serialises: plain data")
+}
+
+fn load_history<L: ContactLaw>(world: &mut World, bytes: &[u8]) -> Result<(), String> {
+    let (pair, wall): (Vec<L::History>, Vec<L::History>) =
+        postcard::from_bytes(bytes).map_err(|e| format!("contact history of law {} does not decode: {e}", L::NAME))?;
+    let mut h = world.resource_mut::<ContactHistory<L>>();
+    h.pair = pair;
+    h.wall = wall;
+    Ok(())
+}
+
+fn count_bonds<L: ContactLaw>(world: &World) -> usize {
+    let h = world.resource::<ContactHistory<L>>();
+    let pc = world.resource::<PairContacts>();
+    h.pair.iter().zip(&pc.touch).filter(|(h, t)| t.is_real() && L::is_bonded(h)).count()
+}
+
+/// A scene-selectable law: builds its plugin from the scene's parameters.
+pub type LawFactory = fn(&ron::Value, &Materials) -> Result<Box<dyn SimPlugin>, String>;
+
+fn factory<L: ContactLaw>(value: &ron::Value, materials: &Materials) -> Result<Box<dyn SimPlugin>, String> {
+    Ok(Box::new(ContactLawPlugin::<L>::new(L::params_from_scene(value, materials)?)))
+}
+
+/// Name → law table (LAMMPS-style run-time registration).
+#[derive(Clone)]
+pub struct LawRegistry {
+    entries: Vec<(&'static str, LawFactory)>,
+}
+
+impl Default for LawRegistry {
+    /// The laws shipped with grist: `coh_frict` and `linear_dashpot`.
+    fn default() -> Self {
+        let mut r = Self { entries: Vec::new() };
+        r.register::<coh_frict::CohFrict>();
+        r.register::<linear_dashpot::LinearDashpot>();
+        r
+    }
+}
+
+impl LawRegistry {
+    /// Add (or replace) law `L` under `L::NAME`.
+    pub fn register<L: ContactLaw>(&mut self) -> &mut Self {
+        self.entries.retain(|(n, _)| *n != L::NAME);
+        self.entries.push((L::NAME, factory::<L>));
+        self
+    }
+
+    /// The factory for `name`.
+    pub fn get(&self, name: &str) -> Option<LawFactory> {
+        self.entries.iter().find(|(n, _)| *n == name).map(|(_, f)| *f)
+    }
+
+    /// All registered names.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.entries.iter().map(|(n, _)| *n).collect()
+    }
+}
+
+/// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
+pub fn remap_history<L: ContactLaw>(list: Res<NeighborList>, cache: Res<ParticleCache>, mut hist: ResMut<ContactHistory<L>>) {
+    if hist.wall.len() != cache.len() * WALL_SLOTS {
+        hist.wall.resize(cache.len() * WALL_SLOTS, L::History::default());
+    }
+    let Some(remap) = &list.remap else { return };
+    let old = std::mem::take(&mut hist.pair);
+    hist.pair = remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
+}
+
+#[inline]
+fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: usize) -> PairInfo<'a> {
+    let (a, b) = (c.material[i], c.material[j]);
+    PairInfo {
+        mat1: &m.list[a as usize],
+        mat2: &m.list[b as usize],
+        mat_ids: (a, b),
+        mass1_kg: c.mass[i],
+        mass2_kg: c.mass[j],
+        ori1: c.ori[i],
+        ori2: c.ori[j],
+        ang_vel1: c.ang_vel[i],
+        ang_vel2: c.ang_vel[j],
+        wall: false,
+    }
+}
+
+#[inline]
+fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, wall: u16, p: usize) -> PairInfo<'a> {
+    let w = &walls.list[wall as usize];
+    PairInfo {
+        mat1: &m.list[w.material as usize],
+        mat2: &m.list[c.material[p] as usize],
+        mat_ids: (w.material, c.material[p]),
+        mass1_kg: f64::INFINITY,
+        mass2_kg: c.mass[p],
+        ori1: DQuat::IDENTITY,
+        ori2: c.ori[p],
+        ang_vel1: w.angular_velocity(),
+        ang_vel2: c.ang_vel[p],
+        wall: true,
+    }
+}
+
+/// New-contact physics and bond creation (set `Bonds`): every new contact gets `L::init`; it is bonded
+/// when `bond_new_contacts` is on; on the activation step every real contact is bonded (setCohesionNow).
+#[allow(clippy::too_many_arguments)]
+pub fn init_contacts_and_bonds<L: ContactLaw>(
+    params: Res<LawParams<L>>,
+    materials: Res<Materials>,
+    walls: Res<Walls>,
+    cache: Res<ParticleCache>,
+    ctl: Res<StepControl>,
+    list: Res<NeighborList>,
+    pc: Res<PairContacts>,
+    wc: Res<WallContacts>,
+    mut hist: ResMut<ContactHistory<L>>,
+) {
+    let p = &params.0;
+    let (m, c) = (&*materials, &*cache);
+    let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
+    let hist = &mut *hist;
+    (&list.pairs, &pc.touch, &pc.geom, &mut hist.pair).into_par_iter().with_min_len(1024).for_each(|(pair, touch, g, h)| {
+        if *touch == Touch::None {
+            return;
+        }
+        let info = pair_info(m, c, pair[0] as usize, pair[1] as usize);
+        if *touch == Touch::New {
+            *h = L::init(p, &info, g);
+            if on_new || now {
+                L::bond(p, &info, g, h);
+            }
+        } else if now {
+            L::bond(p, &info, g, h);
+        }
+    });
+    (&wc.wall, &wc.touch, &wc.geom, &mut hist.wall).into_par_iter().enumerate().with_min_len(1024).for_each(|(k, (w, touch, g, h))| {
+        if *touch == Touch::None {
+            return;
+        }
+        let info = wall_info(m, &walls, c, *w, k / WALL_SLOTS);
+        if *touch == Touch::New {
+            *h = L::init(p, &info, g);
+            if on_new || now {
+                L::bond(p, &info, g, h);
+            }
+        } else if now {
+            L::bond(p, &info, g, h);
+        }
+    });
+}
+
+/// Largest overlap ratio of a step and where it was: (u_n / min radius, pair slot or wall slot, is_wall).
+type Worst = (f64, usize, bool);
+
+fn worse(a: Worst, b: Worst) -> Worst {
+    // A total order (ratio, then lower slot) keeps the answer independent of the thread count.
+    if a.0 > b.0 || (a.0 == b.0 && (a.2, a.1) < (b.2, b.1)) { a } else { b }
+}
+
+/// Contact forces (set `Forces`): evaluate `L` on every real contact, store forces and torques, end
+/// the contacts the law erases, and record the worst overlap for the blow-up check.
+#[allow(clippy::too_many_arguments)]
+pub fn apply_contact_law<L: ContactLaw>(
+    params: Res<LawParams<L>>,
+    materials: Res<Materials>,
+    walls: Res<Walls>,
+    cache: Res<ParticleCache>,
+    ctl: Res<StepControl>,
+    list: Res<NeighborList>,
+    mut pc: ResMut<PairContacts>,
+    mut wc: ResMut<WallContacts>,
+    mut hist: ResMut<ContactHistory<L>>,
+    mut health: ResMut<Health>,
+) {
+    let p = &params.0;
+    let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
+    let hist = &mut *hist;
+    let pc = &mut *pc;
+    let worst_pair = (&list.pairs, &mut pc.touch, &pc.geom, &mut hist.pair, &mut pc.force2, &mut pc.torque1, &mut pc.torque2)
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(512)
+        .filter_map(|(slot, (pair, touch, g, h, f2, t1, t2))| {
+            if *touch == Touch::None {
+                return None;
+            }
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let info = pair_info(m, c, i, j);
+            match L::compute(p, &info, g, h, dt) {
+                LawOutcome::Keep { force2, moment2 } => {
+                    *f2 = force2;
+                    *t1 = (g.point - c.pos[i]).cross(-force2) - moment2;
+                    *t2 = (g.point - c.pos[j]).cross(force2) + moment2;
+                    Some((g.overlap_m / c.radius[i].min(c.radius[j]), slot, false))
+                }
+                LawOutcome::Erase => {
+                    *touch = Touch::None;
+                    *h = L::History::default();
+                    None
+                }
+            }
+        })
+        .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
+    let wc = &mut *wc;
+    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.geom, &mut hist.wall, &mut wc.force, &mut wc.moment)
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(512)
+        .filter_map(|(k, (w, touch, g, h, f, mom))| {
+            if *touch == Touch::None {
+                return None;
+            }
+            let part = k / WALL_SLOTS;
+            let info = wall_info(m, &walls, c, *w, part);
+            match L::compute(p, &info, g, h, dt) {
+                LawOutcome::Keep { force2, moment2 } => {
+                    *f = force2;
+                    *mom = moment2;
+                    Some((g.overlap_m / c.radius[part], k, true))
+                }
+                LawOutcome::Erase => {
+                    *touch = Touch::None;
+                    *w = crate::collision::NO_WALL;
+                    *h = L::History::default();
+                    None
+                }
+            }
+        })
+        .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
+    let worst = worse(worst_pair, worst_wall);
+    health.note_overlap(worst, &list.pairs, &wc.wall, c);
+    let nonfinite = pc.force2.par_iter().zip(&pc.touch).any(|(f, t)| t.is_real() && !f.is_finite());
+    if nonfinite {
+        health.fail("non-finite contact force (NaN or infinity) in a particle pair".to_string());
+    }
+}

@@ -1,0 +1,105 @@
+//! Force reduction and Yade's leapfrog (NewtonIntegrator, PHYSICS.md §5).
+//!
+//! For each particle, in parallel, with a fixed summation order (its pair slots ascending, then its
+//! wall slots), so the result does not depend on the thread count:
+//! - F = Σ contact forces, T = Σ (c − x) × f + moments;
+//! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
+//!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
+//! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation).
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+use rayon::prelude::*;
+
+use crate::collision::{NeighborList, PairContacts, WALL_SLOTS, WallContacts};
+use crate::dynamics::StepControl;
+use crate::measurement::Health;
+use crate::particles::ParticleCache;
+
+/// Yade's `Mathr::Sign`: −1, 0 or +1.
+#[inline]
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Cundall's non-viscous damping of an acceleration (Yade's `cundallDamp2nd`).
+#[inline]
+pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
+    if lambda == 0.0 {
+        return acc;
+    }
+    DVec3::new(
+        acc.x * (1.0 - lambda * sign(acc.x * (vel.x + 0.5 * dt * acc.x))),
+        acc.y * (1.0 - lambda * sign(acc.y * (vel.y + 0.5 * dt * acc.y))),
+        acc.z * (1.0 - lambda * sign(acc.z * (vel.z + 0.5 * dt * acc.z))),
+    )
+}
+
+/// Sum the contact forces onto particles and advance them one step (set `Integrate`).
+pub fn integrate_leapfrog(
+    mut cache: ResMut<ParticleCache>,
+    ctl: Res<StepControl>,
+    list: Res<NeighborList>,
+    pc: Res<PairContacts>,
+    wc: Res<WallContacts>,
+    mut health: ResMut<Health>,
+) {
+    let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
+    let c = &mut *cache;
+    let (list, pc, wc) = (&*list, &*pc, &*wc);
+    let bad = (&mut c.pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(256)
+        .filter_map(|(p, (x, v, w, q, f_out, t_out, &m, &inertia, &kinematic))| {
+            let mut f = DVec3::ZERO;
+            let mut t = DVec3::ZERO;
+            for &e in list.incident(p) {
+                let slot = (e >> 1) as usize;
+                if !pc.touch[slot].is_real() {
+                    continue;
+                }
+                if e & 1 == 0 {
+                    f -= pc.force2[slot];
+                    t += pc.torque1[slot];
+                } else {
+                    f += pc.force2[slot];
+                    t += pc.torque2[slot];
+                }
+            }
+            for k in p * WALL_SLOTS..(p + 1) * WALL_SLOTS {
+                if wc.touch[k].is_real() {
+                    let fk = wc.force[k];
+                    f += fk;
+                    t += (wc.geom[k].point - *x).cross(fk) + wc.moment[k];
+                }
+            }
+            *f_out = f;
+            *t_out = t;
+            if !kinematic {
+                let a = cundall_damp(f / m + g, *v, dt, lambda);
+                *v += a * dt;
+                let alpha = cundall_damp(t / inertia, *w, dt, lambda);
+                *w += alpha * dt;
+            }
+            *x += *v * dt;
+            let wn = w.length();
+            if wn > 0.0 {
+                *q = (DQuat::from_axis_angle(*w / wn, wn * dt) * *q).normalize();
+            }
+            if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
+        })
+        .min();
+    if let Some(p) = bad {
+        health.fail(format!(
+            "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",
+            c.pos[p], c.vel[p], c.force[p]
+        ));
+    }
+}

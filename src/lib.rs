@@ -1,0 +1,22 @@
+//! grist: a discrete-element (DEM) engine for granular mixers, built on bevy_ecs.
+//!
+//! Particles, drum walls and agitator parts are entities; one step is an ordered schedule of system sets
+//! (see [`schedule`]); contact laws are plugins ([`contact_laws`]); scenes are RON files ([`scene`]);
+//! the run protocol of the founding paper (deposition, cohesion activation, mixing at each speed) is in
+//! [`protocol`].
+
+pub mod cli;
+pub mod collision;
+pub mod contact_laws;
+pub mod core;
+pub mod dynamics;
+pub mod geometry;
+pub mod materials;
+pub mod measurement;
+pub mod particles;
+pub mod protocol;
+pub mod scene;
+pub mod schedule;
+pub mod sim;
+
+pub use sim::{Sim, SimPlugin};

@@ -1,0 +1,81 @@
+//! Materials shared by particles and walls, in SI units (angles in radians).
+
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::scene::schema::MaterialSpec;
+
+/// A CohFrictMat-like material (PHYSICS.md §1). Laws use the fields they need and ignore the rest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    pub name: String,
+    pub density_kg_m3: f64,
+    pub young_modulus_pa: f64,
+    /// ks/kn (Yade's `poisson`).
+    pub stiffness_ratio: f64,
+    pub friction_angle_rad: f64,
+    pub cohesive: bool,
+    pub normal_cohesion_pa: f64,
+    pub shear_cohesion_pa: f64,
+    pub fragile: bool,
+    pub moment_law: bool,
+    pub alpha_kr: f64,
+    pub alpha_ktw: f64,
+    pub eta_roll: f64,
+    pub eta_twist: f64,
+}
+
+impl Material {
+    /// Convert a validated scene entry.
+    pub fn from_spec(s: &MaterialSpec) -> Self {
+        Self {
+            name: s.name.clone(),
+            density_kg_m3: s.density_kg_m3,
+            young_modulus_pa: s.young_modulus_pa,
+            stiffness_ratio: s.stiffness_ratio,
+            friction_angle_rad: s.friction_angle_deg.to_radians(),
+            cohesive: s.cohesive,
+            normal_cohesion_pa: s.normal_cohesion_pa,
+            shear_cohesion_pa: s.shear_cohesion_pa,
+            fragile: s.fragile,
+            moment_law: s.moment_law,
+            alpha_kr: s.alpha_kr,
+            alpha_ktw: s.alpha_ktw,
+            eta_roll: s.eta_roll,
+            eta_twist: s.eta_twist,
+        }
+    }
+
+    /// A plain frictional, non-cohesive material (handy in tests).
+    pub fn frictional(name: &str, density_kg_m3: f64, young_modulus_pa: f64, stiffness_ratio: f64, friction_angle_deg: f64) -> Self {
+        Self {
+            name: name.to_string(),
+            density_kg_m3,
+            young_modulus_pa,
+            stiffness_ratio,
+            friction_angle_rad: friction_angle_deg.to_radians(),
+            cohesive: false,
+            normal_cohesion_pa: 0.0,
+            shear_cohesion_pa: 0.0,
+            fragile: true,
+            moment_law: false,
+            alpha_kr: 2.0,
+            alpha_ktw: 2.0,
+            eta_roll: -1.0,
+            eta_twist: -1.0,
+        }
+    }
+}
+
+/// All materials of a scene; `MaterialId(k)` indexes `list[k]`.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Materials {
+    pub list: Vec<Material>,
+}
+
+impl Materials {
+    /// Index of the material called `name`.
+    pub fn id(&self, name: &str) -> Option<u16> {
+        self.list.iter().position(|m| m.name == name).map(|k| k as u16)
+    }
+}

@@ -1,0 +1,126 @@
+//! The dense per-step copy of particle state that the hot loops read.
+//!
+//! Components are the source of truth. [`gather_particles`] copies them into these arrays at the start
+//! of every step (indexed by [`ParticleIndex`]); the integrator writes the new state here and
+//! [`scatter_particles`] writes it back to the components at the end of the step, so no second copy
+//! survives a step.
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+
+use super::components::*;
+
+/// Dense particle arrays, all of length `len()`, indexed by [`ParticleIndex`].
+#[derive(Resource, Default, Debug, Clone)]
+pub struct ParticleCache {
+    pub entity: Vec<Entity>,
+    /// \[m\]
+    pub pos: Vec<DVec3>,
+    /// \[m/s\], half-step.
+    pub vel: Vec<DVec3>,
+    /// \[rad/s\], half-step.
+    pub ang_vel: Vec<DVec3>,
+    pub ori: Vec<DQuat>,
+    /// \[m\]
+    pub radius: Vec<f64>,
+    /// \[kg\]
+    pub mass: Vec<f64>,
+    /// \[kg·m²\]
+    pub inertia: Vec<f64>,
+    pub material: Vec<u16>,
+    /// Prescribed-velocity particles (see [`Kinematic`]).
+    pub kinematic: Vec<bool>,
+    /// Reduced contact force of this step \[N\].
+    pub force: Vec<DVec3>,
+    /// Reduced contact torque of this step \[N·m\].
+    pub torque: Vec<DVec3>,
+}
+
+impl ParticleCache {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.entity.resize(n, Entity::PLACEHOLDER);
+        self.pos.resize(n, DVec3::ZERO);
+        self.vel.resize(n, DVec3::ZERO);
+        self.ang_vel.resize(n, DVec3::ZERO);
+        self.ori.resize(n, DQuat::IDENTITY);
+        self.radius.resize(n, 0.0);
+        self.mass.resize(n, 0.0);
+        self.inertia.resize(n, 0.0);
+        self.material.resize(n, 0);
+        self.kinematic.resize(n, false);
+        self.force.resize(n, DVec3::ZERO);
+        self.torque.resize(n, DVec3::ZERO);
+    }
+}
+
+/// The components [`gather_particles`] reads.
+pub type GatherQuery<'a> = (
+    Entity,
+    &'a ParticleIndex,
+    &'a Position,
+    &'a Velocity,
+    &'a AngularVelocity,
+    &'a Orientation,
+    &'a Radius,
+    &'a Mass,
+    &'a Inertia,
+    &'a MaterialId,
+    Has<Kinematic>,
+);
+
+/// Copy particle components into [`ParticleCache`] (set `Gather`).
+pub fn gather_particles(mut cache: ResMut<ParticleCache>, q: Query<GatherQuery, With<Particle>>) {
+    let n = q.iter().len();
+    if cache.len() != n {
+        cache.resize(n);
+    }
+    let c = &mut *cache;
+    for (e, idx, x, v, w, o, r, m, i, mat, kin) in &q {
+        let k = idx.0 as usize;
+        debug_assert!(k < n, "ParticleIndex {k} out of range 0..{n}: indices must be dense");
+        c.entity[k] = e;
+        c.pos[k] = x.0;
+        c.vel[k] = v.0;
+        c.ang_vel[k] = w.0;
+        c.ori[k] = o.0;
+        c.radius[k] = r.0;
+        c.mass[k] = m.0;
+        c.inertia[k] = i.0;
+        c.material[k] = mat.0;
+        c.kinematic[k] = kin;
+    }
+}
+
+/// The components [`scatter_particles`] writes.
+pub type ScatterQuery<'a> = (
+    &'a ParticleIndex,
+    &'a mut Position,
+    &'a mut Velocity,
+    &'a mut AngularVelocity,
+    &'a mut Orientation,
+    &'a mut Force,
+    &'a mut Torque,
+);
+
+/// Write the integrated state back to the components (set `Scatter`).
+pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {
+    for (idx, mut x, mut v, mut w, mut o, mut f, mut t) in &mut q {
+        let k = idx.0 as usize;
+        x.0 = cache.pos[k];
+        v.0 = cache.vel[k];
+        w.0 = cache.ang_vel[k];
+        o.0 = cache.ori[k];
+        f.0 = cache.force[k];
+        t.0 = cache.torque[k];
+    }
+}

@@ -1,0 +1,11 @@
+//! The run protocol around the engine: building a simulation from a scene, deposition, cohesion
+//! activation, mixing at each speed, bed snapshots, and the run report.
+
+pub mod build;
+pub mod report;
+pub mod run;
+pub mod snapshot;
+
+pub use build::build_sim;
+pub use run::{DepositionStats, RunError, RunOptions, SpeedResult, bed_key, deposit_and_bond, mix_at};
+pub use snapshot::Snapshot;

@@ -1,0 +1,345 @@
+//! The paper's run protocol: deposit under gravity with damping until the unbalanced force is small,
+//! bond every contact (setCohesionNow) and keep bonding new ones (setCohesionOnNewContacts), then for
+//! each speed start again from that same bed, spin up, and measure the shaft power.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::DVec3;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use super::build::build_sim;
+use super::snapshot::{SNAPSHOT_FORMAT, Snapshot};
+use crate::collision::{PairContacts, WallContacts};
+use crate::contact_laws::{ActiveLaw, LawRegistry};
+use crate::dynamics::{Phase, StepControl};
+use crate::measurement::{BedDiagnostics, Health, HealthFailure, PowerLog};
+use crate::particles::ParticleCache;
+use crate::scene::{Scene, SceneError};
+use crate::sim::Sim;
+
+/// Why a run could not finish.
+#[derive(Debug)]
+pub enum RunError {
+    Scene(SceneError),
+    Blowup(HealthFailure),
+    Other(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Scene(e) => write!(f, "{e}"),
+            RunError::Blowup(e) => write!(f, "{e}"),
+            RunError::Other(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+impl From<SceneError> for RunError {
+    fn from(e: SceneError) -> Self {
+        RunError::Scene(e)
+    }
+}
+
+impl From<HealthFailure> for RunError {
+    fn from(e: HealthFailure) -> Self {
+        RunError::Blowup(e)
+    }
+}
+
+/// How to run the protocol (CLI overrides of the scene's values).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub speeds_rev_per_s: Vec<f64>,
+    pub spinup_revs: f64,
+    pub measure_revs: f64,
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Where deposited beds are cached (None: no cache).
+    pub cache_dir: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+impl RunOptions {
+    /// The scene's own protocol.
+    pub fn from_scene(scene: &Scene) -> Self {
+        let m = &scene.file.mixing;
+        Self {
+            speeds_rev_per_s: m.speeds_rev_per_s.clone(),
+            spinup_revs: m.spinup_revs,
+            measure_revs: m.measure_revs,
+            threads: None,
+            cache_dir: None,
+            progress: false,
+        }
+    }
+}
+
+/// How deposition ended.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct DepositionStats {
+    pub steps: u64,
+    pub time_s: f64,
+    pub final_unbalanced_force: f64,
+    /// False when the simulated-time cap stopped it first.
+    pub reached_target: bool,
+    pub bonds_at_activation: usize,
+    /// Wall-clock time of the deposition run \[s\] (0 when the bed came from the cache).
+    pub wall_time_s: f64,
+    pub from_cache: bool,
+}
+
+/// FNV-1a, 64 bit: a stable hash (std's hasher may change between Rust releases).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// Key of the deposited bed: everything that determines it, with grist's snapshot format.
+pub fn bed_key(scene: &Scene) -> u64 {
+    let f = &scene.file;
+    let parts = (
+        SNAPSHOT_FORMAT,
+        env!("CARGO_PKG_VERSION"),
+        f.seed,
+        &f.gravity_m_s2,
+        &f.materials,
+        &f.drum,
+        &f.agitator,
+        &f.particles,
+        &f.contact_law,
+        scene.dt_s().to_bits(),
+        &f.neighbor,
+        &f.deposition,
+        &f.cohesion,
+        f.safety.max_overlap_ratio.to_bits(),
+    );
+    fnv1a(ron::to_string(&parts).expect("scene parts serialise").as_bytes())
+}
+
+fn progress_bar(show: bool, len: u64, what: &str) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:>24} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}").expect("valid template").progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Kinetic-energy runaway limit: factor · M · (g·H + v_tip²/2) \[J\].
+fn energy_limit(scene: &Scene, cache: &ParticleCache, omega_rad_per_s: f64) -> f64 {
+    let f = &scene.file;
+    let mass: f64 = cache.mass.iter().sum();
+    let g = DVec3::from_array(f.gravity_m_s2).length();
+    let h = f.drum.trough_radius_m + f.drum.cover_height_m;
+    let tip = f.agitator.as_ref().map(|a| a.blade_outer_radius_m).unwrap_or(f.drum.trough_radius_m) * omega_rad_per_s;
+    f.safety.max_kinetic_energy_factor * mass * (g * h + 0.5 * tip * tip).max(1e-12)
+}
+
+/// Deposit and bond the bed (or load it from the cache). Returns the simulation holding the bonded bed,
+/// its snapshot, and how deposition went.
+pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions) -> Result<(Sim, Snapshot, DepositionStats), RunError> {
+    let key = bed_key(scene);
+    let mut sim = build_sim(scene, registry)?;
+    sim.set_threads(opts.threads).map_err(RunError::Other)?;
+    let cached = opts.cache_dir.as_ref().map(|d| (d.join(format!("bed-{key:016x}.bin")), d.join(format!("bed-{key:016x}.json"))));
+    if let Some((bin, json)) = &cached {
+        if bin.exists() && json.exists() {
+            match load_cached(bin, json, key) {
+                Ok((snap, mut stats)) => {
+                    snap.restore(&mut sim).map_err(RunError::Other)?;
+                    stats.from_cache = true;
+                    stats.wall_time_s = 0.0;
+                    tracing::info!(file = %bin.display(), "deposited bed loaded from cache");
+                    return Ok((sim, snap, stats));
+                }
+                Err(e) => tracing::warn!("ignoring cached bed: {e}"),
+            }
+        }
+    }
+    let started = Instant::now();
+    let dep = &scene.file.deposition;
+    let dt = scene.dt_s();
+    let max_steps = (dep.max_time_s / dt).ceil() as u64;
+    let every = dep.check_every_steps as u64;
+    sim.world.insert_resource(Phase::Deposit { damping: dep.damping });
+    sim.world.resource_mut::<BedDiagnostics>().every_steps = every;
+    // The kinetic-energy cap needs the masses, which the first step gathers.
+    sim.step()?;
+    let limit = energy_limit(scene, sim.world.resource::<ParticleCache>(), 0.0);
+    sim.world.resource_mut::<Health>().max_kinetic_energy_j = limit;
+    let pb = progress_bar(opts.progress, max_steps, "deposition");
+    let mut steps = 1;
+    let mut unb = f64::INFINITY;
+    while steps < max_steps {
+        let n = (every - steps % every).min(max_steps - steps);
+        sim.run_steps(n)?;
+        steps += n;
+        pb.set_position(steps);
+        let d = sim.world.resource::<BedDiagnostics>();
+        if d.at_step == sim.world.resource::<StepControl>().step {
+            unb = d.unbalanced_force;
+            pb.set_message(format!("deposition unb={unb:.2e}"));
+            if unb < dep.unbalanced_force_target {
+                break;
+            }
+        }
+    }
+    pb.finish_and_clear();
+    let reached = unb < dep.unbalanced_force_target;
+    if !reached {
+        tracing::warn!("deposition stopped at the time cap {} s with unbalanced force {unb:.3e}", dep.max_time_s);
+    }
+    let coh = &scene.file.cohesion;
+    if coh.activate_after_deposition {
+        sim.world.insert_resource(Phase::ActivateCohesion { bond_new_contacts: coh.bond_new_contacts });
+    } else {
+        sim.world.insert_resource(Phase::Rest { damping: dep.damping, bond_new_contacts: coh.bond_new_contacts });
+    }
+    sim.step()?;
+    steps += 1;
+    let law = *sim.world.resource::<ActiveLaw>();
+    let stats = DepositionStats {
+        steps,
+        time_s: sim.world.resource::<StepControl>().time_s,
+        final_unbalanced_force: unb,
+        reached_target: reached,
+        bonds_at_activation: (law.count_bonds)(&sim.world),
+        wall_time_s: started.elapsed().as_secs_f64(),
+        from_cache: false,
+    };
+    let snap = Snapshot::capture(&mut sim, key);
+    if let Some((bin, json)) = &cached {
+        if let Err(e) = snap.save(bin).and_then(|_| save_stats(json, &stats)) {
+            tracing::warn!("could not cache the deposited bed: {e}");
+        }
+    }
+    Ok((sim, snap, stats))
+}
+
+fn load_cached(bin: &Path, json: &Path, key: u64) -> Result<(Snapshot, DepositionStats), String> {
+    let snap = Snapshot::load(bin, key)?;
+    let text = std::fs::read_to_string(json).map_err(|e| format!("cannot read {}: {e}", json.display()))?;
+    let stats: DepositionStats = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
+    Ok((snap, stats))
+}
+
+fn save_stats(path: &Path, stats: &DepositionStats) -> Result<(), String> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(stats).expect("stats serialise")).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} into place: {e}", tmp.display()))
+}
+
+/// Result of mixing at one speed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SpeedResult {
+    pub rev_per_s: f64,
+    /// Exact shaft work / measuring time \[W\].
+    pub power_w: f64,
+    /// Standard deviation of the window means \[W\] (`window_s` windows).
+    pub power_std_w: f64,
+    /// Mean torque of the particles on the agitator about +x \[N·m\] (negative: it resists).
+    pub torque_nm: f64,
+    pub window_s: f64,
+    pub windows: usize,
+    /// Paper-style estimate: mean of the once-per-window instantaneous samples that pass the filter.
+    pub paper_style_power_w: Option<f64>,
+    pub paper_samples: usize,
+    pub paper_samples_dropped: usize,
+    pub spinup_revs: f64,
+    pub measure_revs: f64,
+    pub measure_time_s: f64,
+    pub steps: u64,
+    /// Fraction of measured steps in which some particle touched a blade and the trough at once.
+    pub wedged_step_fraction: f64,
+    /// Mean number of such particles per step.
+    pub wedged_particles_mean: f64,
+    pub bonds_at_end: usize,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    /// Torque trace (time since the start of measurement \[s\], torque \[N·m\]), decimated.
+    pub torque_trace: Vec<(f64, f64)>,
+}
+
+/// Mix the bed of `snap` at `rev_per_s`: restore, spin up, measure.
+pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opts: &RunOptions) -> Result<SpeedResult, RunError> {
+    snap.restore(sim).map_err(RunError::Other)?;
+    let mix = &scene.file.mixing;
+    let dt = scene.dt_s();
+    let omega = 2.0 * std::f64::consts::PI * rev_per_s;
+    let spin_steps = (opts.spinup_revs / rev_per_s / dt).round() as u64;
+    let measure_steps = ((opts.measure_revs / rev_per_s / dt).round() as u64).max(1);
+    {
+        let limit = energy_limit(scene, sim.world.resource::<ParticleCache>(), omega);
+        let mut h = sim.world.resource_mut::<Health>();
+        h.max_kinetic_energy_j = limit;
+        h.failure = None;
+    }
+    sim.world.resource_mut::<BedDiagnostics>().every_steps = 1000;
+    sim.world.insert_resource(Phase::Mix { omega_rad_per_s: omega, damping: mix.damping, bond_new_contacts: scene.file.cohesion.bond_new_contacts });
+    sim.world.resource_mut::<PowerLog>().recording = false;
+    let started = Instant::now();
+    let pb = progress_bar(opts.progress, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));
+    let chunk = 500;
+    let mut done = 0;
+    while done < spin_steps {
+        let n = chunk.min(spin_steps - done);
+        sim.run_steps(n)?;
+        done += n;
+        pb.set_position(done);
+    }
+    let trace_every = (measure_steps / 2000).max(1);
+    sim.world.resource_mut::<PowerLog>().start(mix.window_s, trace_every);
+    let mut measured = 0;
+    while measured < measure_steps {
+        let n = chunk.min(measure_steps - measured);
+        sim.run_steps(n)?;
+        measured += n;
+        pb.set_position(done + measured);
+    }
+    pb.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let n_particles = sim.world.resource::<ParticleCache>().len();
+    let law = *sim.world.resource::<ActiveLaw>();
+    let bonds_at_end = (law.count_bonds)(&sim.world);
+    let log = sim.world.resource::<PowerLog>().clone();
+    let kept: Vec<f64> = log.samples_w.iter().cloned().filter(|p| *p > mix.paper_filter_min_w && *p <= mix.paper_filter_max_w).collect();
+    Ok(SpeedResult {
+        rev_per_s,
+        power_w: log.mean_power_w(),
+        power_std_w: log.window_std_w(),
+        torque_nm: log.mean_torque_nm(),
+        window_s: mix.window_s,
+        windows: log.window_means_w.len(),
+        paper_style_power_w: if kept.is_empty() { None } else { Some(kept.iter().sum::<f64>() / kept.len() as f64) },
+        paper_samples: log.samples_w.len(),
+        paper_samples_dropped: log.samples_w.len() - kept.len(),
+        spinup_revs: opts.spinup_revs,
+        measure_revs: opts.measure_revs,
+        measure_time_s: log.time_s,
+        steps: spin_steps + measure_steps,
+        wedged_step_fraction: log.steps_with_wedge as f64 / log.steps.max(1) as f64,
+        wedged_particles_mean: log.wedged_particle_steps as f64 / log.steps.max(1) as f64,
+        bonds_at_end,
+        wall_time_s: wall,
+        particle_steps_per_s: (n_particles as f64 * (spin_steps + measure_steps) as f64) / wall.max(1e-9),
+        torque_trace: log.trace.clone(),
+    })
+}
+
+/// Real contacts now: (particle pairs, particle–wall).
+pub fn contact_counts(sim: &Sim) -> (usize, usize) {
+    (sim.world.resource::<PairContacts>().count_real(), sim.world.resource::<WallContacts>().count_real())
+}

@@ -1,0 +1,169 @@
+//! Bed snapshots: the complete dynamic state (particles, contacts, law history, agitator angle, clock),
+//! so that every speed starts from the same deposited, bonded bed, and later runs skip deposition.
+//!
+//! Restoring is exact: the state a step reads is restored bit for bit. The Verlet list is rebuilt on the
+//! next step; that changes which non-touching candidate pairs are listed but not the physics, because
+//! forces are summed per particle in partner order and only over real contacts.
+
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::collision::{NeighborList, PairContacts, Touch, WallContacts};
+use crate::contact_laws::ActiveLaw;
+use crate::dynamics::StepControl;
+use crate::geometry::Agitator;
+use crate::particles::{AngularVelocity, Orientation, ParticleIndex, Position, Velocity};
+use crate::sim::Sim;
+
+/// Version of the snapshot layout; bump it when the layout or the physics that produced it changes.
+pub const SNAPSHOT_FORMAT: u32 = 1;
+
+/// One particle's dynamic state.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ParticleState {
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub ang_vel: DVec3,
+    pub ori: DQuat,
+}
+
+/// A saved bed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Snapshot {
+    pub format: u32,
+    /// Hash of everything that determined this state (see [`crate::protocol::bed_key`]).
+    pub key: u64,
+    pub law: String,
+    pub particles: Vec<ParticleState>,
+    /// Real particle contacts: pair, touch state, previous normal, in pair order.
+    pub pairs: Vec<[u32; 2]>,
+    pub pair_touch: Vec<u8>,
+    pub pair_normal_prev: Vec<DVec3>,
+    /// Wall slots (all of them).
+    pub wall_ids: Vec<u16>,
+    pub wall_touch: Vec<u8>,
+    pub wall_normal_prev: Vec<DVec3>,
+    /// The law's history for the slots above (postcard bytes of (pair, wall) vectors).
+    pub history: Vec<u8>,
+    pub agitator_angle_rad: f64,
+    pub step: u64,
+    pub time_s: f64,
+}
+
+fn touch_from(b: u8) -> Touch {
+    match b {
+        1 => Touch::New,
+        2 => Touch::Existing,
+        _ => Touch::None,
+    }
+}
+
+impl Snapshot {
+    /// Capture the state of `sim` after a completed step.
+    pub fn capture(sim: &mut Sim, key: u64) -> Snapshot {
+        let mut q = sim.world.query::<(&ParticleIndex, &Position, &Velocity, &AngularVelocity, &Orientation)>();
+        let mut particles: Vec<(u32, ParticleState)> =
+            q.iter(&sim.world).map(|(i, x, v, w, o)| (i.0, ParticleState { pos: x.0, vel: v.0, ang_vel: w.0, ori: o.0 })).collect();
+        particles.sort_by_key(|p| p.0);
+        let law = *sim.world.resource::<ActiveLaw>();
+        let angle = sim.world.query::<&Agitator>().iter(&sim.world).next().map(|a| a.angle_rad).unwrap_or(0.0);
+        // Compact the pair arrays to real contacts; the history is compacted the same way by the law.
+        let list = sim.world.resource::<NeighborList>();
+        let pc = sim.world.resource::<PairContacts>();
+        let keep: Vec<usize> = (0..list.pairs.len()).filter(|&k| pc.touch[k].is_real()).collect();
+        let pairs = keep.iter().map(|&k| list.pairs[k]).collect();
+        let pair_touch = keep.iter().map(|&k| pc.touch[k] as u8).collect();
+        let pair_normal_prev = keep.iter().map(|&k| pc.normal_prev[k]).collect();
+        let wc = sim.world.resource::<WallContacts>();
+        let ctl = sim.world.resource::<StepControl>();
+        Snapshot {
+            format: SNAPSHOT_FORMAT,
+            key,
+            law: law.name.to_string(),
+            particles: particles.into_iter().map(|p| p.1).collect(),
+            pairs,
+            pair_touch,
+            pair_normal_prev,
+            wall_ids: wc.wall.clone(),
+            wall_touch: wc.touch.iter().map(|t| *t as u8).collect(),
+            wall_normal_prev: wc.normal_prev.clone(),
+            history: (law.save_history)(&sim.world, Some(&keep)),
+            agitator_angle_rad: angle,
+            step: ctl.step,
+            time_s: ctl.time_s,
+        }
+    }
+
+    /// Put this state into `sim` (built from the same scene).
+    pub fn restore(&self, sim: &mut Sim) -> Result<(), String> {
+        let law = *sim.world.resource::<ActiveLaw>();
+        if law.name != self.law {
+            return Err(format!("snapshot was made with contact law {:?}, the scene uses {:?}", self.law, law.name));
+        }
+        let mut q = sim.world.query::<(&ParticleIndex, &mut Position, &mut Velocity, &mut AngularVelocity, &mut Orientation)>();
+        let n = q.iter(&sim.world).count();
+        if n != self.particles.len() || self.wall_ids.len() != n * crate::collision::WALL_SLOTS {
+            return Err(format!("snapshot holds {} particles, the scene has {n}", self.particles.len()));
+        }
+        for (i, mut x, mut v, mut w, mut o) in q.iter_mut(&mut sim.world) {
+            let s = &self.particles[i.0 as usize];
+            x.0 = s.pos;
+            v.0 = s.vel;
+            w.0 = s.ang_vel;
+            o.0 = s.ori;
+        }
+        {
+            let mut list = sim.world.resource_mut::<NeighborList>();
+            list.pairs = self.pairs.clone();
+            list.force_rebuild = true;
+            list.remap = None;
+        }
+        {
+            let mut pc = sim.world.resource_mut::<PairContacts>();
+            pc.touch = self.pair_touch.iter().map(|&b| touch_from(b)).collect();
+            pc.normal_prev = self.pair_normal_prev.clone();
+            let m = self.pairs.len();
+            pc.resize(m);
+        }
+        {
+            let mut wc = sim.world.resource_mut::<WallContacts>();
+            wc.wall = self.wall_ids.clone();
+            wc.touch = self.wall_touch.iter().map(|&b| touch_from(b)).collect();
+            wc.normal_prev = self.wall_normal_prev.clone();
+            wc.resize(n);
+        }
+        (law.load_history)(&mut sim.world, &self.history)?;
+        for mut a in sim.world.query::<&mut Agitator>().iter_mut(&mut sim.world) {
+            a.angle_rad = self.agitator_angle_rad;
+        }
+        let mut ctl = sim.world.resource_mut::<StepControl>();
+        ctl.step = self.step;
+        ctl.time_s = self.time_s;
+        Ok(())
+    }
+
+    /// Write atomically (temporary file, then rename).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
+        let bytes = postcard::to_stdvec(self).map_err(|e| format!("cannot encode snapshot: {e}"))?;
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} into place: {e}", tmp.display()))
+    }
+
+    /// Read a snapshot and check its format and key.
+    pub fn load(path: &std::path::Path, expected_key: u64) -> Result<Snapshot, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let s: Snapshot = postcard::from_bytes(&bytes).map_err(|e| format!("{} is not a grist snapshot or is corrupt: {e}", path.display()))?;
+        if s.format != SNAPSHOT_FORMAT {
+            return Err(format!("{}: snapshot format {} but this grist writes format {SNAPSHOT_FORMAT}", path.display(), s.format));
+        }
+        if s.key != expected_key {
+            return Err(format!("{}: snapshot key {:016x} does not match the scene ({expected_key:016x}): stale", path.display(), s.key));
+        }
+        Ok(s)
+    }
+}
