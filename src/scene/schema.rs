@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 /// A whole scene: geometry, materials, particles, law, and the run protocol.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, rename = "Scene")]
 pub struct SceneFile {
     /// Short identifier, used in reports and cache keys.
     pub name: String,
