@@ -14,6 +14,8 @@ pub struct Material {
     /// ks/kn (Yade's `poisson`).
     pub stiffness_ratio: f64,
     pub friction_angle_rad: f64,
+    /// tan(friction angle), kept beside the angle so hot loops do not call `tan`.
+    pub tan_friction: f64,
     pub cohesive: bool,
     pub normal_cohesion_pa: f64,
     pub shear_cohesion_pa: f64,
@@ -34,6 +36,7 @@ impl Material {
             young_modulus_pa: s.young_modulus_pa,
             stiffness_ratio: s.stiffness_ratio,
             friction_angle_rad: s.friction_angle_deg.to_radians(),
+            tan_friction: s.friction_angle_deg.to_radians().tan(),
             cohesive: s.cohesive,
             normal_cohesion_pa: s.normal_cohesion_pa,
             shear_cohesion_pa: s.shear_cohesion_pa,
@@ -54,6 +57,7 @@ impl Material {
             young_modulus_pa,
             stiffness_ratio,
             friction_angle_rad: friction_angle_deg.to_radians(),
+            tan_friction: friction_angle_deg.to_radians().tan(),
             cohesive: false,
             normal_cohesion_pa: 0.0,
             shear_cohesion_pa: 0.0,

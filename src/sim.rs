@@ -57,21 +57,27 @@ impl Sim {
 
     /// Advance one time step. A blow-up detected during the step is returned as an error.
     pub fn step(&mut self) -> Result<(), HealthFailure> {
-        match &self.pool {
-            Some(pool) => pool.install(|| self.schedule.run(&mut self.world)),
-            None => self.schedule.run(&mut self.world),
-        }
-        match self.world.get_resource::<Health>() {
-            Some(h) if h.failure.is_some() => Err(h.failure.clone().expect("checked is_some")),
-            _ => Ok(()),
-        }
+        self.run_steps(1)
     }
 
-    /// Advance `n` steps, stopping at the first blow-up.
+    /// Advance `n` steps, stopping at the first blow-up. The whole loop runs inside the thread pool,
+    /// so the caller's thread hands over to the pool once, not once per step.
     pub fn run_steps(&mut self, n: u64) -> Result<(), HealthFailure> {
-        for _ in 0..n {
-            self.step()?;
+        let (world, schedule) = (&mut self.world, &mut self.schedule);
+        let mut run = move || {
+            for _ in 0..n {
+                schedule.run(world);
+                if let Some(h) = world.get_resource::<Health>() {
+                    if let Some(f) = &h.failure {
+                        return Err(f.clone());
+                    }
+                }
+            }
+            Ok(())
+        };
+        match &self.pool {
+            Some(pool) => pool.install(run),
+            None => run(),
         }
-        Ok(())
     }
 }

@@ -25,6 +25,8 @@ pub struct Cli {
 pub enum Command {
     /// Deposit, bond and mix at each speed; print power per speed and write power.csv and report.json.
     Run(RunArgs),
+    /// Whole-run benchmark: particle-steps per second of the mixing phase at each thread count.
+    Bench(BenchArgs),
     /// Validate a scene and print derived quantities and warnings.
     Check {
         /// Scene file (RON).
@@ -67,11 +69,37 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
+/// Arguments of `grist bench`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (RON).
+    pub scene: PathBuf,
+    /// Agitator speed during the timed steps \[rev/s\].
+    #[arg(long, default_value_t = 0.95)]
+    pub speed: f64,
+    /// Timed mixing steps per measurement.
+    #[arg(long, default_value_t = 3000)]
+    pub steps: u64,
+    /// Thread counts to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    pub threads: Vec<usize>,
+    /// Repetitions per thread count (alternating); the best is reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Append results to this CSV file.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Folder of cached deposited beds.
+    #[arg(long, default_value = ".grist_cache")]
+    pub cache_dir: PathBuf,
+}
+
 /// Run the CLI; the error is printed by `main`, which exits non-zero.
 pub fn run_cli(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Run(args) => run(args).map_err(|e| e.to_string()),
         Command::Check { scene } => check(&scene),
+        Command::Bench(args) => bench(args).map_err(|e| e.to_string()),
     }
 }
 
@@ -189,4 +217,47 @@ pub fn describe_scene(scene: &Scene) -> String {
         }
     }
     s
+}
+
+fn bench(args: BenchArgs) -> Result<(), RunError> {
+    let scene = load_scene(&args.scene)?;
+    let registry = LawRegistry::default();
+    if args.threads.iter().any(|&t| t == 0) {
+        return Err(bad_flag("--threads", "thread counts must be >= 1".into()));
+    }
+    let mut opts = RunOptions::from_scene(&scene);
+    opts.cache_dir = Some(args.cache_dir.clone());
+    opts.threads = Some(*args.threads.iter().max().unwrap_or(&1));
+    let (mut sim, snap, _) = deposit_and_bond(&scene, &registry, &opts)?;
+    let n = snap.particles.len();
+    let omega = 2.0 * std::f64::consts::PI * args.speed;
+    let mut best = vec![f64::INFINITY; args.threads.len()];
+    for _ in 0..args.repeat.max(1) {
+        for (k, &t) in args.threads.iter().enumerate() {
+            snap.restore(&mut sim).map_err(RunError::Other)?;
+            sim.set_threads(Some(t)).map_err(RunError::Other)?;
+            sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+            sim.run_steps(200)?; // warm-up: contacts settle into the moving pattern, caches warm
+            let t0 = std::time::Instant::now();
+            sim.run_steps(args.steps)?;
+            best[k] = best[k].min(t0.elapsed().as_secs_f64());
+        }
+    }
+    let mut csv = String::new();
+    println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
+    for (k, &t) in args.threads.iter().enumerate() {
+        let rate = n as f64 * args.steps as f64 / best[k];
+        println!("threads {t}: {:.3} s, {:.3} M particle-steps/s, {:.1} µs/step, speed-up {:.2}", best[k], rate / 1e6, best[k] / args.steps as f64 * 1e6, best[0] / best[k]);
+        csv += &format!("{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate);
+    }
+    if let Some(path) = &args.csv {
+        use std::io::Write;
+        let new = !path.exists();
+        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
+        if new {
+            let _ = writeln!(f, "scene,particles,threads,steps,seconds,particle_steps_per_s");
+        }
+        f.write_all(csv.as_bytes()).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
+    }
+    Ok(())
 }

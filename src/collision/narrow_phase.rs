@@ -98,7 +98,11 @@ pub fn detect_wall_contacts(walls: Res<Walls>, cache: Res<ParticleCache>, ctl: R
             let candidates = walls.always.iter().chain(walls.parts_near_x(b.pos.x).iter());
             for &id in candidates {
                 let w = &walls.list[id as usize];
-                if rho - b.radius > w.rho_max_m || b.pos.x + b.radius < w.x_range_m[0] || b.pos.x - b.radius > w.x_range_m[1] {
+                if rho - b.radius > w.rho_max_m
+                    || b.pos.x + b.radius < w.x_range_m[0]
+                    || b.pos.x - b.radius > w.x_range_m[1]
+                    || w.gap_lower_bound(b.pos, rho) >= b.radius
+                {
                     continue;
                 }
                 let near = w.shape.nearest(b.pos);

@@ -146,7 +146,7 @@ impl ContactLaw for CohFrict {
                 return LawOutcome::Erase;
             }
         }
-        let tan_phi = pair.mat1.friction_angle_rad.min(pair.mat2.friction_angle_rad).tan();
+        let tan_phi = pair.mat1.tan_friction.min(pair.mat2.tan_friction);
         // Shear force, incremental.
         let mut fs = g.rotate(h.shear_force) - g.shear_inc_m * k.ks_n_per_m;
         let mut max_fs = adh_s;

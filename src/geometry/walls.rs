@@ -61,6 +61,21 @@ pub struct WallEntry {
 }
 
 impl WallEntry {
+    /// Cheap lower bound of the distance from `x` to the part (≤ the true gap), used to skip the exact
+    /// query; `rho` is |(x_y, x_z)|, the caller's distance from the axis.
+    #[inline]
+    pub fn gap_lower_bound(&self, x: DVec3, rho: f64) -> f64 {
+        match self.shape {
+            super::Shape::Plate { center, e1, e2, .. } => (x - center).dot(e1.cross(e2)).abs(),
+            super::Shape::Plane { point, normal } => (x - point).dot(normal),
+            // cylinder part: R − ρ; side walls: R − |y| ≥ R − ρ
+            super::Shape::Trough { radius_m } => radius_m - rho,
+            super::Shape::Shaft { radius_m } => rho - radius_m,
+        }
+    }
+}
+
+impl WallEntry {
     /// Velocity of the wall surface at world point `c` \[m/s\].
     #[inline]
     pub fn velocity_at(&self, c: DVec3) -> DVec3 {

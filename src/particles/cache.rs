@@ -47,7 +47,8 @@ impl ParticleCache {
         self.pos.is_empty()
     }
 
-    fn resize(&mut self, n: usize) {
+    /// Resize every array to `n` particles.
+    pub fn resize(&mut self, n: usize) {
         self.entity.resize(n, Entity::PLACEHOLDER);
         self.pos.resize(n, DVec3::ZERO);
         self.vel.resize(n, DVec3::ZERO);
@@ -63,41 +64,52 @@ impl ParticleCache {
     }
 }
 
-/// The components [`gather_particles`] reads.
-pub type GatherQuery<'a> = (
-    Entity,
-    &'a ParticleIndex,
-    &'a Position,
-    &'a Velocity,
-    &'a AngularVelocity,
-    &'a Orientation,
-    &'a Radius,
-    &'a Mass,
-    &'a Inertia,
-    &'a MaterialId,
-    Has<Kinematic>,
-);
+/// The per-step state [`gather_particles`] reads.
+pub type GatherQuery<'a> = (&'a ParticleIndex, &'a Position, &'a Velocity, &'a AngularVelocity, &'a Orientation);
+
+/// The constant properties, re-read only when one of them changed or particles were added.
+pub type PropertyQuery<'a> = (Entity, &'a ParticleIndex, &'a Radius, &'a Mass, &'a Inertia, &'a MaterialId, Has<Kinematic>);
+
+/// Filter: a particle whose properties changed since the last gather (true for new particles).
+pub type PropertyChanged = Or<(Changed<Radius>, Changed<Mass>, Changed<Inertia>, Changed<MaterialId>, Changed<ParticleIndex>)>;
 
 /// Copy particle components into [`ParticleCache`] (set `Gather`).
-pub fn gather_particles(mut cache: ResMut<ParticleCache>, q: Query<GatherQuery, With<Particle>>) {
+pub fn gather_particles(
+    mut cache: ResMut<ParticleCache>,
+    q: Query<GatherQuery, With<Particle>>,
+    props: Query<PropertyQuery, (With<Particle>, PropertyChanged)>,
+    all_props: Query<PropertyQuery, With<Particle>>,
+    kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
+    mut kinematic_removed: RemovedComponents<Kinematic>,
+) {
     let n = q.iter().len();
-    if cache.len() != n {
+    let kinematic_flip = !kinematic_changed.is_empty() || kinematic_removed.read().next().is_some();
+    let resized = cache.len() != n || kinematic_flip;
+    if resized {
         cache.resize(n);
     }
     let c = &mut *cache;
-    for (e, idx, x, v, w, o, r, m, i, mat, kin) in &q {
+    let write = |c: &mut ParticleCache, (e, idx, r, m, i, mat, kin): (Entity, &ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
         let k = idx.0 as usize;
-        debug_assert!(k < n, "ParticleIndex {k} out of range 0..{n}: indices must be dense");
         c.entity[k] = e;
-        c.pos[k] = x.0;
-        c.vel[k] = v.0;
-        c.ang_vel[k] = w.0;
-        c.ori[k] = o.0;
         c.radius[k] = r.0;
         c.mass[k] = m.0;
         c.inertia[k] = i.0;
         c.material[k] = mat.0;
         c.kinematic[k] = kin;
+    };
+    if resized {
+        all_props.iter().for_each(|p| write(c, p));
+    } else {
+        props.iter().for_each(|p| write(c, p));
+    }
+    for (idx, x, v, w, o) in &q {
+        let k = idx.0 as usize;
+        debug_assert!(k < n, "ParticleIndex {k} out of range 0..{n}: indices must be dense");
+        c.pos[k] = x.0;
+        c.vel[k] = v.0;
+        c.ang_vel[k] = w.0;
+        c.ori[k] = o.0;
     }
 }
 

@@ -192,6 +192,7 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
         if d.at_step == sim.world.resource::<StepControl>().step {
             unb = d.unbalanced_force;
             pb.set_message(format!("deposition unb={unb:.2e}"));
+            tracing::debug!(step = steps, unbalanced_force = unb, "deposition");
             if unb < dep.unbalanced_force_target {
                 break;
             }
