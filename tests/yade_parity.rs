@@ -178,7 +178,8 @@ fn r5_sphere_bouncing_on_a_steel_wall_matches_yade() {
         }
     }
     let c = wall_contacts::<CohFrict>(&sim, 0);
-    if let Some((_, g, _, _)) = c.first() {
+    if !c.is_empty() {
+        let g = grist::collision::ContactGeom { ref_radius1_m: 2.0 * R, ref_radius2_m: R, ..Default::default() };
         let k = grist::contact_laws::coh_frict::stiffness(
             &grist::contact_laws::PairInfo {
                 mat1: &steel(),
@@ -192,7 +193,7 @@ fn r5_sphere_bouncing_on_a_steel_wall_matches_yade() {
                 ang_vel2: DVec3::ZERO,
                 wall: true,
             },
-            g,
+            &g,
         );
         assert_close("facet kn (wall radius 2r)", k.kn_n_per_m, y.get("r5.step100.kn"), 1e-12, 0.0);
         assert_close("facet ks", k.ks_n_per_m, y.get("r5.step100.ks"), 1e-12, 0.0);

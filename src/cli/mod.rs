@@ -40,13 +40,13 @@ pub struct RunArgs {
     /// Scene file (RON).
     pub scene: PathBuf,
     /// Speeds in rev/s, comma-separated (default: the scene's `mixing.speeds_rev_per_s`).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub speeds: Option<Vec<f64>>,
     /// Revolutions at speed before measuring (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub spinup_revs: Option<f64>,
     /// Revolutions measured (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub measure_revs: Option<f64>,
     /// The paper's protocol: all its speeds (`mixing.all_speeds_rev_per_s`), each measured for
     /// `mixing.paper_protocol_time_s` seconds.

@@ -10,11 +10,20 @@
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
-use super::geom::ContactGeom;
+/// What the narrow phase stores for a real contact: the current normal (from body 1 to body 2) and
+/// overlap. The rest of Yade's ScGeom (contact point, shear increment, rotation axes) follows from these,
+/// the previous normal and the bodies' velocities, and is evaluated where the law needs it
+/// ([`crate::collision::geom`]), so the hot loops stream 32 bytes per contact instead of 160.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactPoint {
+    pub normal: DVec3,
+    /// u_n \[m\], > 0 when overlapping.
+    pub overlap_m: f64,
+}
 
 /// Wall-contact slots per particle. A sphere touching more wall parts at once than this is reported as
-/// a blow-up (it cannot happen in the drum: at most trough, end wall, blade and arm, or cover).
-pub const WALL_SLOTS: usize = 6;
+/// a blow-up. Four is the most the drum allows: trough, end wall, blade and arm near an end.
+pub const WALL_SLOTS: usize = 4;
 
 /// Marker of a free wall slot.
 pub const NO_WALL: u16 = u16::MAX;
@@ -44,14 +53,15 @@ impl Touch {
 #[derive(Resource, Default, Debug, Clone)]
 pub struct PairContacts {
     pub touch: Vec<Touch>,
-    /// Normal of the previous step, for the rotation of history vectors.
+    /// This step's normal and overlap (narrow phase).
+    pub contact: Vec<ContactPoint>,
+    /// Normal at the previous law evaluation, for the rotation of history vectors.
     pub normal_prev: Vec<DVec3>,
-    pub geom: Vec<ContactGeom>,
     /// Force on body 2 (the higher index) \[N\]; body 1 gets the opposite.
     pub force2: Vec<DVec3>,
-    /// Torque on body 1 and body 2 \[N·m\], lever arms and law moments included.
+    /// Torque on body 1 \[N·m\], lever arm and law moment included. Body 2's follows without storage:
+    /// t2 = (x1 − x2) × f2 − t1 (the two lever arms meet at the contact point).
     pub torque1: Vec<DVec3>,
-    pub torque2: Vec<DVec3>,
     /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
     pub lost: u64,
 }
@@ -60,11 +70,10 @@ impl PairContacts {
     /// Resize every per-slot array to `n` slots (new slots: no contact).
     pub fn resize(&mut self, n: usize) {
         self.touch.resize(n, Touch::None);
+        self.contact.resize(n, ContactPoint::default());
         self.normal_prev.resize(n, DVec3::ZERO);
-        self.geom.resize(n, ContactGeom::default());
         self.force2.resize(n, DVec3::ZERO);
         self.torque1.resize(n, DVec3::ZERO);
-        self.torque2.resize(n, DVec3::ZERO);
     }
 
     /// Number of real contacts.
@@ -79,12 +88,15 @@ pub struct WallContacts {
     /// Wall id of the slot, or [`NO_WALL`].
     pub wall: Vec<u16>,
     pub touch: Vec<Touch>,
+    /// This step's normal (from the wall to the particle) and overlap.
+    pub contact: Vec<ContactPoint>,
     pub normal_prev: Vec<DVec3>,
-    pub geom: Vec<ContactGeom>,
     /// Force on the particle \[N\] (the wall gets the opposite).
     pub force: Vec<DVec3>,
     /// Law moment on the particle \[N·m\], lever arm excluded (the wall gets the opposite).
     pub moment: Vec<DVec3>,
+    /// Contact point of this step's law evaluation \[m\] (for lever arms after the particle moved).
+    pub point: Vec<DVec3>,
 }
 
 impl WallContacts {
@@ -93,10 +105,11 @@ impl WallContacts {
         let m = n * WALL_SLOTS;
         self.wall.resize(m, NO_WALL);
         self.touch.resize(m, Touch::None);
+        self.contact.resize(m, ContactPoint::default());
         self.normal_prev.resize(m, DVec3::ZERO);
-        self.geom.resize(m, ContactGeom::default());
         self.force.resize(m, DVec3::ZERO);
         self.moment.resize(m, DVec3::ZERO);
+        self.point.resize(m, DVec3::ZERO);
     }
 
     /// Number of real wall contacts.

@@ -56,13 +56,11 @@ fn rotation_axes(n_prev: Option<DVec3>, n: DVec3, w_sum: DVec3, dt: f64) -> (DVe
     }
 }
 
-/// Sphere–sphere geometry (`Ig2_Sphere_Sphere_ScGeom`, with `avoidGranularRatcheting=True`).
-/// `d` = x2 − x1 and `dist` = |d| are passed in because the caller already has them.
+/// Sphere–sphere geometry (`Ig2_Sphere_Sphere_ScGeom`, with `avoidGranularRatcheting=True`), from the
+/// narrow phase's normal n = (x2 − x1)/|x2 − x1| and overlap u_n = r1 + r2 − |x2 − x1|.
 #[inline]
-pub fn sphere_sphere(b1: &BodyKinematics, b2: &BodyKinematics, d: DVec3, dist: f64, n_prev: Option<DVec3>, dt: f64) -> ContactGeom {
+pub fn sphere_sphere(b1: &BodyKinematics, b2: &BodyKinematics, n: DVec3, overlap: f64, n_prev: Option<DVec3>, dt: f64) -> ContactGeom {
     let (r1, r2) = (b1.radius, b2.radius);
-    let n = d / dist;
-    let overlap = r1 + r2 - dist;
     let point = b1.pos + n * (r1 - 0.5 * overlap);
     let (orth_axis, twist_axis) = rotation_axes(n_prev, n, b1.ang_vel + b2.ang_vel, dt);
     // Ratchet-free relative velocity: α(v2 − v1) + ω2 × (−r2 n) − ω1 × (r1 n), α = (r1+r2)/(r1+r2−u_n).
@@ -85,20 +83,19 @@ pub fn sphere_sphere(b1: &BodyKinematics, b2: &BodyKinematics, d: DVec3, dist: f
 }
 
 /// Wall–sphere geometry (`Ig2_Facet_Sphere_ScGeom`): the wall is body 1 with reference radius 2·r.
-/// `n` and `gap` come from the wall's nearest-point query; `wall_vel` is the wall's surface velocity
-/// at the contact point and `wall_ang_vel` its angular velocity.
+/// `n` (wall → sphere) and `overlap` = r − gap come from the wall's nearest-point query;
+/// `wall_vel_at` gives the wall's surface velocity at a point and `wall_ang_vel` its angular velocity.
 #[inline]
 pub fn wall_sphere(
     s: &BodyKinematics,
     n: DVec3,
-    gap: f64,
+    overlap: f64,
     wall_vel_at: impl Fn(DVec3) -> DVec3,
     wall_ang_vel: DVec3,
     n_prev: Option<DVec3>,
     dt: f64,
 ) -> ContactGeom {
     let r = s.radius;
-    let overlap = r - gap;
     let point = s.pos - n * (r - 0.5 * overlap);
     let (orth_axis, twist_axis) = rotation_axes(n_prev, n, wall_ang_vel + s.ang_vel, dt);
     // Real lever arms (no ratchet factor): (v_s + ω_s × (c − x_s)) − v_wall(c).
@@ -133,7 +130,7 @@ mod tests {
         let b1 = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
         let b2 = body(DVec3::new(0.01 - 1e-5, 0.0, 0.0), DVec3::new(0.0, 1e-3, 0.0), DVec3::ZERO);
         let d = b2.pos - b1.pos;
-        let g = sphere_sphere(&b1, &b2, d, d.length(), None, 1e-5);
+        let g = sphere_sphere(&b1, &b2, d / d.length(), 0.01 - d.length(), None, 1e-5);
         assert!((g.overlap_m - 1e-5).abs() < 1e-18);
         // Yade printed shearInc = 1.001001001001001022e-08
         assert!((g.shear_inc_m.y - 1.001001001001001022e-08).abs() < 1e-20, "{}", g.shear_inc_m.y);

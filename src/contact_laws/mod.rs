@@ -23,7 +23,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::collision::{ContactGeom, NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
+use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
+use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
@@ -269,6 +270,26 @@ fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, wall: u16, 
     }
 }
 
+#[inline]
+fn body(c: &ParticleCache, i: usize) -> BodyKinematics {
+    BodyKinematics { pos: c.pos[i], vel: c.vel[i], ang_vel: c.ang_vel[i], radius: c.radius[i] }
+}
+
+/// Full ScGeom of a particle pair from the narrow phase's normal and overlap (see [`crate::collision::geom`]).
+#[inline]
+pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, cp: &ContactPoint, touch: Touch, n_prev: DVec3, dt: f64) -> ContactGeom {
+    let prev = if touch == Touch::New { None } else { Some(n_prev) };
+    sphere_sphere(&body(c, i), &body(c, j), cp.normal, cp.overlap_m, prev, dt)
+}
+
+/// Full ScGeom of a wall contact of particle `p`.
+#[inline]
+pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &ContactPoint, touch: Touch, n_prev: DVec3, dt: f64) -> ContactGeom {
+    let w = &walls.list[wall as usize];
+    let prev = if touch == Touch::New { None } else { Some(n_prev) };
+    wall_sphere(&body(c, p), cp.normal, cp.overlap_m, |x| w.velocity_at(x), w.angular_velocity(), prev, dt)
+}
+
 /// New-contact physics and bond creation (set `Bonds`): every new contact gets `L::init`; it is bonded
 /// when `bond_new_contacts` is on; on the activation step every real contact is bonded (setCohesionNow).
 #[allow(clippy::too_many_arguments)]
@@ -284,37 +305,41 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     mut hist: ResMut<ContactHistory<L>>,
 ) {
     let p = &params.0;
-    let (m, c) = (&*materials, &*cache);
+    let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
     let hist = &mut *hist;
-    (&list.pairs, &pc.touch, &pc.geom, &mut hist.pair).into_par_iter().with_min_len(1024).for_each(|(pair, touch, g, h)| {
-        if *touch == Touch::None {
-            return;
-        }
-        let info = pair_info(m, c, pair[0] as usize, pair[1] as usize);
-        if *touch == Touch::New {
-            *h = L::init(p, &info, g);
-            if on_new || now {
-                L::bond(p, &info, g, h);
+    (&list.pairs, &pc.touch, &pc.contact, &pc.normal_prev, &mut hist.pair).into_par_iter().with_min_len(2048).for_each(
+        |(pair, &touch, cp, n_prev, h)| {
+            if touch == Touch::None || (touch == Touch::Existing && !now) {
+                return;
             }
-        } else if now {
-            L::bond(p, &info, g, h);
-        }
-    });
-    (&wc.wall, &wc.touch, &wc.geom, &mut hist.wall).into_par_iter().enumerate().with_min_len(1024).for_each(|(k, (w, touch, g, h))| {
-        if *touch == Touch::None {
-            return;
-        }
-        let info = wall_info(m, &walls, c, *w, k / WALL_SLOTS);
-        if *touch == Touch::New {
-            *h = L::init(p, &info, g);
-            if on_new || now {
-                L::bond(p, &info, g, h);
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let info = pair_info(m, c, i, j);
+            let g = pair_geom(c, i, j, cp, touch, *n_prev, dt);
+            if touch == Touch::New {
+                *h = L::init(p, &info, &g);
             }
-        } else if now {
-            L::bond(p, &info, g, h);
-        }
-    });
+            if now || on_new {
+                L::bond(p, &info, &g, h);
+            }
+        },
+    );
+    (&wc.wall, &wc.touch, &wc.contact, &wc.normal_prev, &mut hist.wall).into_par_iter().enumerate().with_min_len(2048).for_each(
+        |(k, (&w, &touch, cp, n_prev, h))| {
+            if touch == Touch::None || (touch == Touch::Existing && !now) {
+                return;
+            }
+            let part = k / WALL_SLOTS;
+            let info = wall_info(m, &walls, c, w, part);
+            let g = wall_geom(c, &walls, w, part, cp, touch, *n_prev, dt);
+            if touch == Touch::New {
+                *h = L::init(p, &info, &g);
+            }
+            if now || on_new {
+                L::bond(p, &info, &g, h);
+            }
+        },
+    );
 }
 
 /// Largest overlap ratio of a step and where it was: (u_n / min radius, pair slot or wall slot, is_wall).
@@ -344,22 +369,22 @@ pub fn apply_contact_law<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let hist = &mut *hist;
     let pc = &mut *pc;
-    let worst_pair = (&list.pairs, &mut pc.touch, &pc.geom, &mut hist.pair, &mut pc.force2, &mut pc.torque1, &mut pc.torque2)
+    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut pc.normal_prev, &mut hist.pair, &mut pc.force2, &mut pc.torque1)
         .into_par_iter()
         .enumerate()
-        .with_min_len(512)
-        .filter_map(|(slot, (pair, touch, g, h, f2, t1, t2))| {
+        .with_min_len(1024)
+        .filter_map(|(slot, (pair, touch, cp, n_prev, h, f2, t1))| {
             if *touch == Touch::None {
                 return None;
             }
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let info = pair_info(m, c, i, j);
-            match L::compute(p, &info, g, h, dt) {
+            let g = pair_geom(c, i, j, cp, *touch, *n_prev, dt);
+            *n_prev = cp.normal;
+            match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
                     *f2 = force2;
                     *t1 = (g.point - c.pos[i]).cross(-force2) - moment2;
-                    *t2 = (g.point - c.pos[j]).cross(force2) + moment2;
-                    Some((g.overlap_m / c.radius[i].min(c.radius[j]), slot, false))
+                    Some((cp.overlap_m / c.radius[i].min(c.radius[j]), slot, false))
                 }
                 LawOutcome::Erase => {
                     *touch = Touch::None;
@@ -370,21 +395,23 @@ pub fn apply_contact_law<L: ContactLaw>(
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
     let wc = &mut *wc;
-    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.geom, &mut hist.wall, &mut wc.force, &mut wc.moment)
+    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.contact, &mut wc.normal_prev, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
         .into_par_iter()
         .enumerate()
-        .with_min_len(512)
-        .filter_map(|(k, (w, touch, g, h, f, mom))| {
+        .with_min_len(2048)
+        .filter_map(|(k, (w, touch, cp, n_prev, h, f, mom, point))| {
             if *touch == Touch::None {
                 return None;
             }
             let part = k / WALL_SLOTS;
-            let info = wall_info(m, &walls, c, *w, part);
-            match L::compute(p, &info, g, h, dt) {
+            let g = wall_geom(c, &walls, *w, part, cp, *touch, *n_prev, dt);
+            *n_prev = cp.normal;
+            match L::compute(p, &wall_info(m, &walls, c, *w, part), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
                     *f = force2;
                     *mom = moment2;
-                    Some((g.overlap_m / c.radius[part], k, true))
+                    *point = g.point;
+                    Some((cp.overlap_m / c.radius[part], k, true))
                 }
                 LawOutcome::Erase => {
                     *touch = Touch::None;
@@ -397,8 +424,7 @@ pub fn apply_contact_law<L: ContactLaw>(
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
     let worst = worse(worst_pair, worst_wall);
     health.note_overlap(worst, &list.pairs, &wc.wall, c);
-    let nonfinite = pc.force2.par_iter().zip(&pc.touch).any(|(f, t)| t.is_real() && !f.is_finite());
-    if nonfinite {
-        health.fail("non-finite contact force (NaN or infinity) in a particle pair".to_string());
+    if !worst.0.is_finite() && worst.0 != f64::NEG_INFINITY {
+        health.fail("non-finite contact overlap (NaN)".to_string());
     }
 }

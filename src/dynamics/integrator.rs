@@ -53,33 +53,42 @@ pub fn integrate_leapfrog(
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
     let c = &mut *cache;
     let (list, pc, wc) = (&*list, &*pc, &*wc);
-    let bad = (&mut c.pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
+    // Positions are read for lever arms while they are updated, so integrate into fresh arrays.
+    let old_pos = std::mem::take(&mut c.pos);
+    let mut new_pos = vec![DVec3::ZERO; old_pos.len()];
+    let pos = &old_pos;
+    let bad = (&mut new_pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
         .into_par_iter()
         .enumerate()
         .with_min_len(256)
         .filter_map(|(p, (x, v, w, q, f_out, t_out, &m, &inertia, &kinematic))| {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
+            let xp = pos[p];
             for &e in list.incident(p) {
                 let slot = (e >> 1) as usize;
                 if !pc.touch[slot].is_real() {
                     continue;
                 }
+                let f2 = pc.force2[slot];
                 if e & 1 == 0 {
-                    f -= pc.force2[slot];
+                    f -= f2;
                     t += pc.torque1[slot];
                 } else {
-                    f += pc.force2[slot];
-                    t += pc.torque2[slot];
+                    // t2 = (x1 − x2) × f2 − t1
+                    let other = list.pairs[slot][0] as usize;
+                    f += f2;
+                    t += (pos[other] - xp).cross(f2) - pc.torque1[slot];
                 }
             }
             for k in p * WALL_SLOTS..(p + 1) * WALL_SLOTS {
                 if wc.touch[k].is_real() {
                     let fk = wc.force[k];
                     f += fk;
-                    t += (wc.geom[k].point - *x).cross(fk) + wc.moment[k];
+                    t += (wc.point[k] - xp).cross(fk) + wc.moment[k];
                 }
             }
+            *x = xp;
             *f_out = f;
             *t_out = t;
             if !kinematic {
@@ -96,6 +105,7 @@ pub fn integrate_leapfrog(
             if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
         })
         .min();
+    c.pos = new_pos;
     if let Some(p) = bad {
         health.fail(format!(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",

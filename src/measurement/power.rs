@@ -23,18 +23,30 @@ pub struct AgitatorTorque {
     pub omega_rad_per_s: f64,
     /// Particle–agitator contacts this step.
     pub contacts: u32,
-    /// Particles touching a blade and the trough at the same time this step ("hitched" particles).
+    /// Particles squeezed between a blade and the trough this step ("hitched" particles): touching both
+    /// with overlaps above [`WEDGE_OVERLAP_RATIO`] of their radius.
     pub wedged: u32,
 }
 
+/// A particle counts as wedged when its blade and trough overlaps both exceed this fraction of its
+/// radius (1 %: a normal force of ~10 N at E = 20 MPa, r = 5 mm, i.e. ~1000 times its weight).
+pub const WEDGE_OVERLAP_RATIO: f64 = 0.01;
+
 /// Torque about the axis and wedge census (set `Measure`). Serial, in slot order: deterministic.
-pub fn measure_agitator_torque(wc: Res<WallContacts>, walls: Res<Walls>, agitators: Query<&Agitator>, mut out: ResMut<AgitatorTorque>) {
+pub fn measure_agitator_torque(
+    wc: Res<WallContacts>,
+    walls: Res<Walls>,
+    cache: Res<crate::particles::ParticleCache>,
+    agitators: Query<&Agitator>,
+    mut out: ResMut<AgitatorTorque>,
+) {
     let mut torque = 0.0;
     let mut contacts = 0;
     let mut wedged = 0;
     for (p, ids) in wc.wall.chunks(WALL_SLOTS).enumerate() {
         let mut blade = false;
         let mut trough = false;
+        let squeeze = |slot: usize| wc.contact[slot].overlap_m > WEDGE_OVERLAP_RATIO * cache.radius[p];
         for (k, &id) in ids.iter().enumerate() {
             let slot = p * WALL_SLOTS + k;
             if !wc.touch[slot].is_real() {
@@ -42,12 +54,13 @@ pub fn measure_agitator_torque(wc: Res<WallContacts>, walls: Res<Walls>, agitato
             }
             let w = &walls.list[id as usize];
             if w.kind.is_agitator() {
+                let point = wc.point[slot];
                 let f_on_agitator = -wc.force[slot];
-                torque += (wc.geom[slot].point.cross(f_on_agitator) - wc.moment[slot]).dot(DVec3::X);
+                torque += (point.cross(f_on_agitator) - wc.moment[slot]).dot(DVec3::X);
                 contacts += 1;
-                blade |= w.kind == WallKind::Blade;
+                blade |= w.kind == WallKind::Blade && squeeze(slot);
             } else if matches!(w.shape, crate::geometry::Shape::Trough { .. }) {
-                trough = true;
+                trough |= squeeze(slot);
             }
         }
         if blade && trough {

@@ -139,9 +139,10 @@ fn progress_bar(show: bool, len: u64, what: &str) -> ProgressBar {
 }
 
 /// Kinetic-energy runaway limit: factor · M · (g·H + v_tip²/2) \[J\].
-fn energy_limit(scene: &Scene, cache: &ParticleCache, omega_rad_per_s: f64) -> f64 {
+fn energy_limit(scene: &Scene, sim: &mut Sim, omega_rad_per_s: f64) -> f64 {
     let f = &scene.file;
-    let mass: f64 = cache.mass.iter().sum();
+    // From the components: the dense cache is empty until the first step after a restore.
+    let mass: f64 = sim.world.query::<&crate::particles::Mass>().iter(&sim.world).map(|m| m.0).sum();
     let g = DVec3::from_array(f.gravity_m_s2).length();
     let h = f.drum.trough_radius_m + f.drum.cover_height_m;
     let tip = f.agitator.as_ref().map(|a| a.blade_outer_radius_m).unwrap_or(f.drum.trough_radius_m) * omega_rad_per_s;
@@ -176,15 +177,13 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
     let every = dep.check_every_steps as u64;
     sim.world.insert_resource(Phase::Deposit { damping: dep.damping });
     sim.world.resource_mut::<BedDiagnostics>().every_steps = every;
-    // The kinetic-energy cap needs the masses, which the first step gathers.
-    sim.step()?;
-    let limit = energy_limit(scene, sim.world.resource::<ParticleCache>(), 0.0);
+    let limit = energy_limit(scene, &mut sim, 0.0);
     sim.world.resource_mut::<Health>().max_kinetic_energy_j = limit;
     let pb = progress_bar(opts.progress, max_steps, "deposition");
-    let mut steps = 1;
+    let mut steps = 0;
     let mut unb = f64::INFINITY;
     while steps < max_steps {
-        let n = (every - steps % every).min(max_steps - steps);
+        let n = (every - steps % every).min(max_steps - steps).max(1);
         sim.run_steps(n)?;
         steps += n;
         pb.set_position(steps);
@@ -283,7 +282,7 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
     let spin_steps = (opts.spinup_revs / rev_per_s / dt).round() as u64;
     let measure_steps = ((opts.measure_revs / rev_per_s / dt).round() as u64).max(1);
     {
-        let limit = energy_limit(scene, sim.world.resource::<ParticleCache>(), omega);
+        let limit = energy_limit(scene, sim, omega);
         let mut h = sim.world.resource_mut::<Health>();
         h.max_kinetic_energy_j = limit;
         h.failure = None;

@@ -17,7 +17,7 @@ use crate::particles::{AngularVelocity, Orientation, ParticleIndex, Position, Ve
 use crate::sim::Sim;
 
 /// Version of the snapshot layout; bump it when the layout or the physics that produced it changes.
-pub const SNAPSHOT_FORMAT: u32 = 1;
+pub const SNAPSHOT_FORMAT: u32 = 2;
 
 /// One particle's dynamic state.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -103,8 +103,11 @@ impl Snapshot {
         }
         let mut q = sim.world.query::<(&ParticleIndex, &mut Position, &mut Velocity, &mut AngularVelocity, &mut Orientation)>();
         let n = q.iter(&sim.world).count();
-        if n != self.particles.len() || self.wall_ids.len() != n * crate::collision::WALL_SLOTS {
+        if n != self.particles.len() {
             return Err(format!("snapshot holds {} particles, the scene has {n}", self.particles.len()));
+        }
+        if self.wall_ids.len() != n * crate::collision::WALL_SLOTS {
+            return Err(format!("snapshot has {} wall slots, this grist uses {} per particle", self.wall_ids.len(), crate::collision::WALL_SLOTS));
         }
         for (i, mut x, mut v, mut w, mut o) in q.iter_mut(&mut sim.world) {
             let s = &self.particles[i.0 as usize];

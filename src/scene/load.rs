@@ -23,7 +23,7 @@ pub fn parse_scene(text: &str, path: &Path) -> Result<SceneFile, SceneError> {
     let mut de = ron::Deserializer::from_str_with_options(text, &options).map_err(|e| spanned(path, "", e))?;
     let file: SceneFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let field = e.path().to_string();
-        let field = if field == "." { String::new() } else { field };
+        let field = if field == "." || field == "?" { String::new() } else { field };
         let inner = e.into_inner();
         spanned(path, &field, de.span_error(inner))
     })?;

@@ -86,7 +86,7 @@ pub fn assert_vec_close(what: &str, got: DVec3, want: DVec3, rel: f64, abs: f64)
 }
 
 /// State of the real contact between particles i < j, if any: (geometry, force on j, history).
-pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::collision::ContactGeom, DVec3, L::History)> {
+pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::collision::ContactPoint, DVec3, L::History)> {
     let list = sim.world.resource::<grist::collision::NeighborList>();
     let pc = sim.world.resource::<grist::collision::PairContacts>();
     let hist = sim.world.resource::<grist::contact_laws::ContactHistory<L>>();
@@ -94,15 +94,15 @@ pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::
     if !pc.touch[slot].is_real() {
         return None;
     }
-    Some((pc.geom[slot], pc.force2[slot], hist.pair[slot]))
+    Some((pc.contact[slot], pc.force2[slot], hist.pair[slot]))
 }
 
 /// Real wall contacts of particle p: (wall id, geometry, force on the particle, history).
-pub fn wall_contacts<L: ContactLaw>(sim: &Sim, p: usize) -> Vec<(u16, grist::collision::ContactGeom, DVec3, L::History)> {
+pub fn wall_contacts<L: ContactLaw>(sim: &Sim, p: usize) -> Vec<(u16, grist::collision::ContactPoint, DVec3, L::History)> {
     let wc = sim.world.resource::<grist::collision::WallContacts>();
     let hist = sim.world.resource::<grist::contact_laws::ContactHistory<L>>();
     (p * grist::collision::WALL_SLOTS..(p + 1) * grist::collision::WALL_SLOTS)
         .filter(|&k| wc.touch[k].is_real())
-        .map(|k| (wc.wall[k], wc.geom[k], wc.force[k], hist.wall[k]))
+        .map(|k| (wc.wall[k], wc.contact[k], wc.force[k], hist.wall[k]))
         .collect()
 }

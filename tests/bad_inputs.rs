@@ -1,0 +1,40 @@
+//! Bad scenes: each file in tests/bad_inputs/ starts with `// expect: TEXT`; `grist check FILE` must exit
+//! non-zero (not a panic) with an error naming the file and containing TEXT (a field path or a position).
+
+use std::process::Command;
+
+#[test]
+fn every_bad_scene_gets_a_clear_error_and_a_nonzero_exit() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/bad_inputs");
+    let mut files: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "ron")).collect();
+    files.sort();
+    assert!(files.len() >= 30, "the corpus holds {} files", files.len());
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let expect = text.lines().next().and_then(|l| l.strip_prefix("// expect: ")).unwrap_or_else(|| panic!("{}: no expect line", f.display()));
+        let out = Command::new(env!("CARGO_BIN_EXE_grist")).arg("check").arg(f).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{}: exit {:?}, stderr {err}", f.display(), out.status.code());
+        assert!(!err.contains("panicked"), "{}: panicked: {err}", f.display());
+        let name = f.file_name().unwrap().to_string_lossy();
+        assert!(err.contains(&*name), "{}: error does not name the file: {err}", f.display());
+        assert!(err.contains(expect), "{}: error does not mention {expect:?}: {err}", f.display());
+    }
+}
+
+#[test]
+fn bad_cli_flags_are_errors_not_panics() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron");
+    for (args, expect) in [
+        (vec!["run", scene, "--speeds", "0,1"], "--speeds"),
+        (vec!["run", scene, "--speeds", "-1"], "--speeds"),
+        (vec!["run", scene, "--measure-revs", "0"], "--measure-revs"),
+        (vec!["run", scene, "--threads", "0"], "--threads"),
+        (vec!["run", "/nonexistent/scene.ron"], "cannot read"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_grist")).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(expect) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}

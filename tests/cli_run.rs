@@ -1,0 +1,63 @@
+//! End to end through the CLI on the small scene: the report's schema, positive power growing with speed,
+//! and a second run that takes the deposited bed from the cache and reproduces the numbers.
+
+use std::process::Command;
+
+fn short_slice(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
+    let text = text.replace("max_time_s: 6.0,", "max_time_s: 0.5,");
+    assert!(text.contains("max_time_s: 0.5,"));
+    let path = dir.join("slice_short.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run(scene: &std::path::Path, out: &std::path::Path, cache: &std::path::Path) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
+        .args(["run", scene.to_str().unwrap(), "--speeds", "0.63,1.27", "--spinup-revs", "0.25", "--measure-revs", "1", "--quiet", "--threads", "2"])
+        .args(["--out", out.to_str().unwrap(), "--cache-dir", cache.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "grist run failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("rev/s") && stdout.contains("0.63") && stdout.contains("1.27"), "table: {stdout}");
+    let text = std::fs::read_to_string(out.join("report.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn run_reports_schema_and_power_growing_with_speed() {
+    let dir = std::env::temp_dir().join(format!("grist_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = short_slice(&dir);
+    let cache = dir.join("cache");
+    let r = run(&scene, &dir.join("out1"), &cache);
+    for key in ["particle_count", "bed_mass_kg", "fill_height_m", "fill_fraction"] {
+        assert!(r["bed"][key].as_f64().is_some(), "bed.{key} missing: {r}");
+    }
+    assert_eq!(r["bed"]["particle_count"].as_u64(), Some(675));
+    assert!(r["dt_s"].as_f64().unwrap() > 0.0);
+    assert!(r["deposition"]["time_s"].as_f64().is_some() && r["deposition"]["final_unbalanced_force"].as_f64().is_some());
+    let speeds = r["speeds"].as_array().unwrap();
+    assert_eq!(speeds.len(), 2);
+    for s in speeds {
+        for key in ["rev_per_s", "power_w", "power_std_w", "torque_nm"] {
+            assert!(s[key].as_f64().is_some(), "speeds[].{key} missing");
+        }
+    }
+    let p: Vec<f64> = speeds.iter().map(|s| s["power_w"].as_f64().unwrap()).collect();
+    assert!(p[0] > 0.0 && p[1] > p[0], "power must be positive and grow with speed: {p:?}");
+    // Bed mass of 675 spheres, d uniform in 9–11 mm, ρ = 2092: 675·ρ·π/6·E[d³] = 0.7468 kg (±3 % sampling).
+    let m = r["bed"]["bed_mass_kg"].as_f64().unwrap();
+    assert!((m / 0.7468 - 1.0).abs() < 0.03, "bed mass {m}");
+    let csv = std::fs::read_to_string(dir.join("out1/power.csv")).unwrap();
+    assert!(csv.starts_with("rev_per_s,power_w,power_std_w,torque_nm"), "{csv}");
+    assert_eq!(csv.lines().count(), 3);
+
+    // Second run: bed from the cache, same numbers.
+    let r2 = run(&scene, &dir.join("out2"), &cache);
+    assert_eq!(r2["deposition"]["from_cache"].as_bool(), Some(true));
+    assert_eq!(r["speeds"][0]["power_w"], r2["speeds"][0]["power_w"]);
+    assert_eq!(r["speeds"][1]["power_w"], r2["speeds"][1]["power_w"]);
+    std::fs::remove_dir_all(&dir).ok();
+}

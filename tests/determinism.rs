@@ -1,0 +1,36 @@
+//! Determinism: the same scene gives bitwise-identical results with 1 and 2 threads.
+
+mod common;
+
+use grist::contact_laws::LawRegistry;
+use grist::protocol::{RunOptions, deposit_and_bond, mix_at};
+use grist::scene::load_scene;
+
+fn run(threads: usize) -> (Vec<u64>, Vec<u64>) {
+    let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
+    scene.file.deposition.max_time_s = 0.15;
+    let mut opts = RunOptions::from_scene(&scene);
+    opts.threads = Some(threads);
+    opts.spinup_revs = 0.0;
+    opts.measure_revs = 0.05;
+    let (mut sim, snap, _) = deposit_and_bond(&scene, &LawRegistry::default(), &opts).unwrap();
+    let r = mix_at(&mut sim, &scene, &snap, 1.27, &opts).unwrap();
+    let state: Vec<u64> = sim
+        .particle_states()
+        .iter()
+        .flat_map(|(x, v, w, q)| [x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z, q.x, q.y, q.z, q.w])
+        .map(f64::to_bits)
+        .collect();
+    let trace: Vec<u64> = r.torque_trace.iter().map(|(_, t)| t.to_bits()).chain([r.power_w.to_bits()]).collect();
+    (state, trace)
+}
+
+#[test]
+fn one_and_two_threads_give_bitwise_identical_runs() {
+    let (s1, t1) = run(1);
+    let (s2, t2) = run(2);
+    assert_eq!(s1.len(), s2.len());
+    let first = s1.iter().zip(&s2).position(|(a, b)| a != b);
+    assert!(first.is_none(), "state differs first at component {first:?}");
+    assert_eq!(t1, t2, "torque traces differ");
+}
