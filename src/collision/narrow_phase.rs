@@ -16,7 +16,13 @@ use crate::measurement::Health;
 use crate::particles::ParticleCache;
 
 /// After a Verlet rebuild, move contact state to the new slots (set `BroadPhase`, after the rebuild).
-pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>) {
+pub fn remap_pair_contacts(
+    list: Res<NeighborList>,
+    mut pc: ResMut<PairContacts>,
+    cache: Res<ParticleCache>,
+    mut wc: ResMut<WallContacts>,
+    mut health: ResMut<Health>,
+) {
     if wc.wall.len() != cache.len() * WALL_SLOTS {
         wc.resize(cache.len());
     }
@@ -26,6 +32,10 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
     let normal_prev: Vec<DVec3> = remap.iter().map(|&o| if o == NO_SLOT { DVec3::ZERO } else { pc.normal_prev[o as usize] }).collect();
     let new_real = touch.iter().filter(|t| t.is_real()).count();
     pc.lost += (old_real - new_real) as u64;
+    if old_real != new_real {
+        // Cannot happen while the skin exceeds every real contact's gap; if it does, the run is wrong.
+        health.fail(format!("{} real contacts fell out of the Verlet list (skin {} m too small for the bonds' stretch)", old_real - new_real, list.skin_m));
+    }
     pc.touch = touch;
     pc.normal_prev = normal_prev;
     let n = remap.len();

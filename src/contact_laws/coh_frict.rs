@@ -110,9 +110,10 @@ impl ContactLaw for CohFrict {
         value.clone().into_rust::<CohFrictParams>().map_err(|e| format!("coh_frict parameters: {e}"))
     }
 
-    fn init(_params: &Self::Params, _pair: &PairInfo, _geom: &ContactGeom) -> Self::History {
-        // CohFrictPhys defaults: cohesionBroken = true, adhesions 0, fragile = true.
-        CohFrictHistory { shear_force: DVec3::ZERO, unp_m: 0.0, bonded: false, fragile: true, ori_ref: DQuat::IDENTITY }
+    fn init(_params: &Self::Params, pair: &PairInfo, _geom: &ContactGeom) -> Self::History {
+        // CohFrictPhys defaults: cohesionBroken = true, adhesions 0, fragile = true; ScGeom6D of a new
+        // contact starts its rotations from the current orientations (initRotations).
+        CohFrictHistory { shear_force: DVec3::ZERO, unp_m: 0.0, bonded: false, fragile: true, ori_ref: pair.ori1.inverse() * pair.ori2 }
     }
 
     fn bond(_params: &Self::Params, pair: &PairInfo, _geom: &ContactGeom, h: &mut Self::History) {
