@@ -17,6 +17,8 @@ use glam::DVec3;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactPoint {
     pub normal: DVec3,
+    /// The normal of the previous step (equal to `normal` on a new contact), for Yade's `rotate`.
+    pub normal_prev: DVec3,
     /// u_n \[m\], > 0 when overlapping.
     pub overlap_m: f64,
 }
@@ -53,10 +55,8 @@ impl Touch {
 #[derive(Resource, Default, Debug, Clone)]
 pub struct PairContacts {
     pub touch: Vec<Touch>,
-    /// This step's normal and overlap (narrow phase).
+    /// This step's normal and overlap, and last step's normal (narrow phase).
     pub contact: Vec<ContactPoint>,
-    /// Normal at the previous law evaluation, for the rotation of history vectors.
-    pub normal_prev: Vec<DVec3>,
     /// Force on body 2 (the higher index) \[N\]; body 1 gets the opposite.
     pub force2: Vec<DVec3>,
     /// Torque on body 1 \[N·m\], lever arm and law moment included. Body 2's follows without storage:
@@ -64,6 +64,8 @@ pub struct PairContacts {
     pub torque1: Vec<DVec3>,
     /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
     pub lost: u64,
+    /// Contacts created this step (lets the bond system skip steps without new contacts).
+    pub new_count: usize,
 }
 
 impl PairContacts {
@@ -71,7 +73,6 @@ impl PairContacts {
     pub fn resize(&mut self, n: usize) {
         self.touch.resize(n, Touch::None);
         self.contact.resize(n, ContactPoint::default());
-        self.normal_prev.resize(n, DVec3::ZERO);
         self.force2.resize(n, DVec3::ZERO);
         self.torque1.resize(n, DVec3::ZERO);
     }
@@ -90,13 +91,14 @@ pub struct WallContacts {
     pub touch: Vec<Touch>,
     /// This step's normal (from the wall to the particle) and overlap.
     pub contact: Vec<ContactPoint>,
-    pub normal_prev: Vec<DVec3>,
     /// Force on the particle \[N\] (the wall gets the opposite).
     pub force: Vec<DVec3>,
     /// Law moment on the particle \[N·m\], lever arm excluded (the wall gets the opposite).
     pub moment: Vec<DVec3>,
     /// Contact point of this step's law evaluation \[m\] (for lever arms after the particle moved).
     pub point: Vec<DVec3>,
+    /// Contacts created this step.
+    pub new_count: usize,
 }
 
 impl WallContacts {
@@ -106,7 +108,6 @@ impl WallContacts {
         self.wall.resize(m, NO_WALL);
         self.touch.resize(m, Touch::None);
         self.contact.resize(m, ContactPoint::default());
-        self.normal_prev.resize(m, DVec3::ZERO);
         self.force.resize(m, DVec3::ZERO);
         self.moment.resize(m, DVec3::ZERO);
         self.point.resize(m, DVec3::ZERO);

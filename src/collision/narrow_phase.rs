@@ -6,7 +6,6 @@
 //! its geometry updated every step whatever its overlap, and only the contact law ends it.
 
 use bevy_ecs::prelude::*;
-use glam::DVec3;
 use rayon::prelude::*;
 
 use super::contacts::{ContactPoint, NO_WALL, PairContacts, Touch, WALL_SLOTS, WallContacts};
@@ -29,7 +28,7 @@ pub fn remap_pair_contacts(
     let Some(remap) = &list.remap else { return };
     let old_real = pc.touch.iter().filter(|t| t.is_real()).count();
     let touch: Vec<Touch> = remap.iter().map(|&o| if o == NO_SLOT { Touch::None } else { pc.touch[o as usize] }).collect();
-    let normal_prev: Vec<DVec3> = remap.iter().map(|&o| if o == NO_SLOT { DVec3::ZERO } else { pc.normal_prev[o as usize] }).collect();
+    let contact: Vec<ContactPoint> = remap.iter().map(|&o| if o == NO_SLOT { ContactPoint::default() } else { pc.contact[o as usize] }).collect();
     let new_real = touch.iter().filter(|t| t.is_real()).count();
     pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {
@@ -37,7 +36,7 @@ pub fn remap_pair_contacts(
         health.fail(format!("{} real contacts fell out of the Verlet list (skin {} m too small for the bonds' stretch)", old_real - new_real, list.skin_m));
     }
     pc.touch = touch;
-    pc.normal_prev = normal_prev;
+    pc.contact = contact;
     let n = remap.len();
     pc.resize(n);
 }
@@ -46,21 +45,25 @@ pub fn remap_pair_contacts(
 pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>) {
     let c = &*cache;
     let pc = &mut *pc;
-    (&list.pairs, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).for_each(|(pair, touch, contact)| {
+    pc.new_count = (&list.pairs, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).map(|(pair, touch, contact)| {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
         let d = c.pos[j] - c.pos[i];
         let dist2 = d.length_squared();
         let rsum = c.radius[i] + c.radius[j];
-        if touch.is_real() {
+        let existing = touch.is_real();
+        if existing {
             *touch = Touch::Existing;
         } else if dist2 <= rsum * rsum {
             *touch = Touch::New;
         } else {
-            return;
+            return 0;
         }
         let dist = dist2.sqrt();
-        *contact = ContactPoint { normal: d / dist, overlap_m: rsum - dist };
-    });
+        let normal = d / dist;
+        let normal_prev = if existing { contact.normal } else { normal };
+        *contact = ContactPoint { normal, normal_prev, overlap_m: rsum - dist };
+        (!existing) as usize
+    }).sum();
 }
 
 /// Particle–wall detection and geometry (set `NarrowPhase`).
@@ -77,7 +80,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, cache: Res<ParticleCache>, mut wc
             for k in 0..WALL_SLOTS {
                 if ids[k] != NO_WALL {
                     let near = walls.list[ids[k] as usize].shape.nearest(x);
-                    contact[k] = ContactPoint { normal: near.normal, overlap_m: r - near.gap_m };
+                    contact[k] = ContactPoint { normal: near.normal, normal_prev: contact[k].normal, overlap_m: r - near.gap_m };
                     touch[k] = Touch::Existing;
                 }
             }
@@ -98,12 +101,13 @@ pub fn detect_wall_contacts(walls: Res<Walls>, cache: Res<ParticleCache>, mut wc
                     continue;
                 };
                 ids[k] = id;
-                contact[k] = ContactPoint { normal: near.normal, overlap_m: r - near.gap_m };
+                contact[k] = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
                 touch[k] = Touch::New;
             }
             if overflow { Some(p) } else { None }
         })
         .min();
+    wc.new_count = wc.touch.par_iter().with_min_len(4096).filter(|t| **t == Touch::New).count();
     if let Some(p) = overflow {
         health.fail(format!("particle {p} touches more than {WALL_SLOTS} wall parts at once (wall-slot overflow)"));
     }

@@ -277,16 +277,16 @@ fn body(c: &ParticleCache, i: usize) -> BodyKinematics {
 
 /// Full ScGeom of a particle pair from the narrow phase's normal and overlap (see [`crate::collision::geom`]).
 #[inline]
-pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, cp: &ContactPoint, touch: Touch, n_prev: DVec3, dt: f64) -> ContactGeom {
-    let prev = if touch == Touch::New { None } else { Some(n_prev) };
+pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, cp: &ContactPoint, touch: Touch, dt: f64) -> ContactGeom {
+    let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
     sphere_sphere(&body(c, i), &body(c, j), cp.normal, cp.overlap_m, prev, dt)
 }
 
 /// Full ScGeom of a wall contact of particle `p`.
 #[inline]
-pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &ContactPoint, touch: Touch, n_prev: DVec3, dt: f64) -> ContactGeom {
+pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &ContactPoint, touch: Touch, dt: f64) -> ContactGeom {
     let w = &walls.list[wall as usize];
-    let prev = if touch == Touch::New { None } else { Some(n_prev) };
+    let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
     wall_sphere(&body(c, p), cp.normal, cp.overlap_m, |x| w.velocity_at(x), w.angular_velocity(), prev, dt)
 }
 
@@ -308,14 +308,17 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
     let hist = &mut *hist;
-    (&list.pairs, &pc.touch, &pc.contact, &pc.normal_prev, &mut hist.pair).into_par_iter().with_min_len(2048).for_each(
-        |(pair, &touch, cp, n_prev, h)| {
+    if !now && pc.new_count == 0 && wc.new_count == 0 {
+        return;
+    }
+    (&list.pairs, &pc.touch, &pc.contact, &mut hist.pair).into_par_iter().with_min_len(2048).for_each(
+        |(pair, &touch, cp, h)| {
             if touch == Touch::None || (touch == Touch::Existing && !now) {
                 return;
             }
             let (i, j) = (pair[0] as usize, pair[1] as usize);
             let info = pair_info(m, c, i, j);
-            let g = pair_geom(c, i, j, cp, touch, *n_prev, dt);
+            let g = pair_geom(c, i, j, cp, touch, dt);
             if touch == Touch::New {
                 *h = L::init(p, &info, &g);
             }
@@ -324,14 +327,14 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
             }
         },
     );
-    (&wc.wall, &wc.touch, &wc.contact, &wc.normal_prev, &mut hist.wall).into_par_iter().enumerate().with_min_len(2048).for_each(
-        |(k, (&w, &touch, cp, n_prev, h))| {
+    (&wc.wall, &wc.touch, &wc.contact, &mut hist.wall).into_par_iter().enumerate().with_min_len(2048).for_each(
+        |(k, (&w, &touch, cp, h))| {
             if touch == Touch::None || (touch == Touch::Existing && !now) {
                 return;
             }
             let part = k / WALL_SLOTS;
             let info = wall_info(m, &walls, c, w, part);
-            let g = wall_geom(c, &walls, w, part, cp, touch, *n_prev, dt);
+            let g = wall_geom(c, &walls, w, part, cp, touch, dt);
             if touch == Touch::New {
                 *h = L::init(p, &info, &g);
             }
@@ -369,17 +372,16 @@ pub fn apply_contact_law<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let hist = &mut *hist;
     let pc = &mut *pc;
-    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut pc.normal_prev, &mut hist.pair, &mut pc.force2, &mut pc.torque1)
+    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.force2, &mut pc.torque1)
         .into_par_iter()
         .enumerate()
         .with_min_len(1024)
-        .filter_map(|(slot, (pair, touch, cp, n_prev, h, f2, t1))| {
+        .filter_map(|(slot, (pair, touch, cp, h, f2, t1))| {
             if *touch == Touch::None {
                 return None;
             }
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let g = pair_geom(c, i, j, cp, *touch, *n_prev, dt);
-            *n_prev = cp.normal;
+            let g = pair_geom(c, i, j, cp, *touch, dt);
             match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
                     *f2 = force2;
@@ -395,17 +397,16 @@ pub fn apply_contact_law<L: ContactLaw>(
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
     let wc = &mut *wc;
-    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.contact, &mut wc.normal_prev, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
+    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
         .into_par_iter()
         .enumerate()
         .with_min_len(2048)
-        .filter_map(|(k, (w, touch, cp, n_prev, h, f, mom, point))| {
+        .filter_map(|(k, (w, touch, cp, h, f, mom, point))| {
             if *touch == Touch::None {
                 return None;
             }
             let part = k / WALL_SLOTS;
-            let g = wall_geom(c, &walls, *w, part, cp, *touch, *n_prev, dt);
-            *n_prev = cp.normal;
+            let g = wall_geom(c, &walls, *w, part, cp, *touch, dt);
             match L::compute(p, &wall_info(m, &walls, c, *w, part), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
                     *f = force2;

@@ -41,6 +41,23 @@ pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
     )
 }
 
+/// The rotation by angle |ω|·dt about ω/|ω| as a unit quaternion (Yade: `Quaternion(AngleAxis(...))`).
+/// For the tiny angles of a DEM step the half-angle sine and cosine come from their Taylor series, which
+/// is exact to round-off below 1e-2 rad (the first omitted terms are < 1e-18 relative); larger angles use
+/// `sin_cos`.
+#[inline]
+pub fn step_rotation(w: DVec3, wn: f64, dt: f64) -> DQuat {
+    let h = 0.5 * wn * dt;
+    let (s, c) = if h < 1e-2 {
+        let h2 = h * h;
+        (h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0))), 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0))))
+    } else {
+        h.sin_cos()
+    };
+    let a = w * (s / wn);
+    DQuat::from_xyzw(a.x, a.y, a.z, c)
+}
+
 /// Sum the contact forces onto particles and advance them one step (set `Integrate`).
 pub fn integrate_leapfrog(
     mut cache: ResMut<ParticleCache>,
@@ -100,7 +117,7 @@ pub fn integrate_leapfrog(
             *x += *v * dt;
             let wn = w.length();
             if wn > 0.0 {
-                *q = (DQuat::from_axis_angle(*w / wn, wn * dt) * *q).normalize();
+                *q = (step_rotation(*w, wn, dt) * *q).normalize();
             }
             if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
         })
@@ -111,5 +128,22 @@ pub fn integrate_leapfrog(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",
             c.pos[p], c.vel[p], c.force[p]
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_rotation_equals_axis_angle_to_round_off() {
+        for &(w, dt) in &[(DVec3::new(0.3, -2.0, 5.0), 3.58e-5), (DVec3::new(0.0, 0.0, 1e-6), 1e-5), (DVec3::new(40.0, 1.0, 0.0), 1e-3), (DVec3::new(0.0, 900.0, 0.0), 1e-3)] {
+            let wn = w.length();
+            let a = step_rotation(w, wn, dt);
+            let b = DQuat::from_axis_angle(w / wn, wn * dt);
+            for (x, y) in a.to_array().iter().zip(b.to_array()) {
+                assert!((x - y).abs() <= 4.0 * f64::EPSILON, "{a:?} vs {b:?}");
+            }
+        }
     }
 }

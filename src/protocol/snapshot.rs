@@ -17,7 +17,7 @@ use crate::particles::{AngularVelocity, Orientation, ParticleIndex, Position, Ve
 use crate::sim::Sim;
 
 /// Version of the snapshot layout; bump it when the layout or the physics that produced it changes.
-pub const SNAPSHOT_FORMAT: u32 = 2;
+pub const SNAPSHOT_FORMAT: u32 = 3;
 
 /// One particle's dynamic state.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -36,14 +36,14 @@ pub struct Snapshot {
     pub key: u64,
     pub law: String,
     pub particles: Vec<ParticleState>,
-    /// Real particle contacts: pair, touch state, previous normal, in pair order.
+    /// Real particle contacts: pair, touch state, last normal (the next step's previous normal), in pair order.
     pub pairs: Vec<[u32; 2]>,
     pub pair_touch: Vec<u8>,
-    pub pair_normal_prev: Vec<DVec3>,
+    pub pair_normal: Vec<DVec3>,
     /// Wall slots (all of them).
     pub wall_ids: Vec<u16>,
     pub wall_touch: Vec<u8>,
-    pub wall_normal_prev: Vec<DVec3>,
+    pub wall_normal: Vec<DVec3>,
     /// The law's history for the slots above (postcard bytes of (pair, wall) vectors).
     pub history: Vec<u8>,
     pub agitator_angle_rad: f64,
@@ -74,7 +74,7 @@ impl Snapshot {
         let keep: Vec<usize> = (0..list.pairs.len()).filter(|&k| pc.touch[k].is_real()).collect();
         let pairs = keep.iter().map(|&k| list.pairs[k]).collect();
         let pair_touch = keep.iter().map(|&k| pc.touch[k] as u8).collect();
-        let pair_normal_prev = keep.iter().map(|&k| pc.normal_prev[k]).collect();
+        let pair_normal = keep.iter().map(|&k| pc.contact[k].normal).collect();
         let wc = sim.world.resource::<WallContacts>();
         let ctl = sim.world.resource::<StepControl>();
         Snapshot {
@@ -84,10 +84,10 @@ impl Snapshot {
             particles: particles.into_iter().map(|p| p.1).collect(),
             pairs,
             pair_touch,
-            pair_normal_prev,
+            pair_normal,
             wall_ids: wc.wall.clone(),
             wall_touch: wc.touch.iter().map(|t| *t as u8).collect(),
-            wall_normal_prev: wc.normal_prev.clone(),
+            wall_normal: wc.contact.iter().map(|c| c.normal).collect(),
             history: (law.save_history)(&sim.world, Some(&keep)),
             agitator_angle_rad: angle,
             step: ctl.step,
@@ -125,7 +125,7 @@ impl Snapshot {
         {
             let mut pc = sim.world.resource_mut::<PairContacts>();
             pc.touch = self.pair_touch.iter().map(|&b| touch_from(b)).collect();
-            pc.normal_prev = self.pair_normal_prev.clone();
+            pc.contact = self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
             let m = self.pairs.len();
             pc.resize(m);
         }
@@ -133,7 +133,7 @@ impl Snapshot {
             let mut wc = sim.world.resource_mut::<WallContacts>();
             wc.wall = self.wall_ids.clone();
             wc.touch = self.wall_touch.iter().map(|&b| touch_from(b)).collect();
-            wc.normal_prev = self.wall_normal_prev.clone();
+            wc.contact = self.wall_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
             wc.resize(n);
         }
         (law.load_history)(&mut sim.world, &self.history)?;
