@@ -176,9 +176,20 @@ impl Sim {
                 return Err(format!("wall ids are not dense: part {} at position {k}", part.id));
             }
             let (x_range, rho) = if part.kind.is_agitator() { shape.axial_radial_bounds() } else { ([f64::NEG_INFINITY, f64::INFINITY], [0.0, f64::INFINITY]) };
-            walls.list.push(WallEntry { shape: *shape, material: *mat, kind: part.kind, omega_rad_per_s: 0.0, x_range_m: x_range, rho_max_m: rho[1] });
+            walls.list.push(WallEntry {
+                shape: *shape,
+                material: *mat,
+                kind: part.kind,
+                omega_rad_per_s: 0.0,
+                x_range_m: x_range,
+                rho_max_m: rho[1],
+                face_normal: DVec3::ZERO,
+            });
         }
         walls.rebuild_bins(r_max.max(1e-6) * 1.01);
+        if walls.always.len() > 8 {
+            return Err(format!("{} static wall parts; at most 8 are supported", walls.always.len()));
+        }
         self.world.insert_resource(walls);
         self.initialize()
     }

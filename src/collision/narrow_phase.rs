@@ -67,7 +67,13 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
 }
 
 /// Particle–wall detection and geometry (set `NarrowPhase`).
-pub fn detect_wall_contacts(walls: Res<Walls>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>, mut health: ResMut<Health>) {
+pub fn detect_wall_contacts(
+    walls: Res<Walls>,
+    list: Res<NeighborList>,
+    cache: Res<ParticleCache>,
+    mut wc: ResMut<WallContacts>,
+    mut health: ResMut<Health>,
+) {
     let c = &*cache;
     let wc = &mut *wc;
     let overflow = (wc.wall.par_chunks_mut(WALL_SLOTS), wc.touch.par_chunks_mut(WALL_SLOTS), wc.contact.par_chunks_mut(WALL_SLOTS))
@@ -87,7 +93,9 @@ pub fn detect_wall_contacts(walls: Res<Walls>, cache: Res<ParticleCache>, mut wc
             // 2. new contacts with parts not already in a slot
             let rho = (x.y * x.y + x.z * x.z).sqrt();
             let mut overflow = false;
-            for &id in walls.always.iter().chain(walls.parts_near_x(x.x).iter()) {
+            let near_mask = list.static_near[p];
+            let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
+            for &id in statics.chain(walls.parts_near_x(x.x).iter()) {
                 let w = &walls.list[id as usize];
                 if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
                     continue;

@@ -37,6 +37,9 @@ pub struct NeighborList {
     pub builds: u64,
     /// Request a rebuild on the next step (e.g. after particles were moved by hand).
     pub force_rebuild: bool,
+    /// Per particle, bit k set when static wall part `Walls::always[k]` was within r + skin at the last
+    /// build: the only static parts the particle can touch before the next build.
+    pub static_near: Vec<u8>,
 }
 
 impl NeighborList {
@@ -221,11 +224,25 @@ fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
     remap
 }
 
-/// Broad-phase system (set `BroadPhase`): rebuild the list when needed; clear last step's remap.
-pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleCache>) {
+/// Broad-phase system (set `BroadPhase`): rebuild the list when needed, with each particle's nearby
+/// static walls; clear last step's remap.
+pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleCache>, walls: Res<crate::geometry::Walls>) {
     list.remap = None;
     if list.needs_rebuild(&cache.pos) {
         list.rebuild(&cache.pos, &cache.radius);
+        let skin = list.skin_m;
+        let (pos, radius) = (&cache.pos, &cache.radius);
+        list.static_near = (0..pos.len())
+            .into_par_iter()
+            .with_min_len(512)
+            .map(|p| {
+                let reach = radius[p] + skin;
+                walls.always.iter().enumerate().fold(0u8, |mask, (k, &id)| {
+                    let gap = walls.list[id as usize].shape.nearest(pos[p]).gap_m;
+                    if gap < reach { mask | 1 << k } else { mask }
+                })
+            })
+            .collect();
     }
 }
 

@@ -32,6 +32,9 @@ pub fn place_walls(
                 entry.omega_rad_per_s = 0.0;
             }
         }
+        if let crate::geometry::Shape::Plate { e1, e2, .. } = entry.shape {
+            entry.face_normal = e1.cross(e2);
+        }
     }
 }
 

@@ -58,6 +58,8 @@ pub struct WallEntry {
     pub x_range_m: [f64; 2],
     /// Largest distance of the part from the x axis \[m\] (rotation-invariant).
     pub rho_max_m: f64,
+    /// Unit normal of a plate's plane at its current angle (zero for other shapes).
+    pub face_normal: DVec3,
 }
 
 impl WallEntry {
@@ -66,7 +68,7 @@ impl WallEntry {
     #[inline]
     pub fn gap_lower_bound(&self, x: DVec3, rho: f64) -> f64 {
         match self.shape {
-            super::Shape::Plate { center, e1, e2, .. } => (x - center).dot(e1.cross(e2)).abs(),
+            super::Shape::Plate { center, .. } => (x - center).dot(self.face_normal).abs(),
             super::Shape::Plane { point, normal } => (x - point).dot(normal),
             // cylinder part: R − ρ; side walls: R − |y| ≥ R − ρ
             super::Shape::Trough { radius_m } => radius_m - rho,
@@ -94,7 +96,9 @@ impl WallEntry {
 pub struct Walls {
     /// Indexed by [`WallPart::id`].
     pub list: Vec<WallEntry>,
-    /// Ids of parts every particle is tested against (unbounded drum parts).
+    /// Ids of parts that do not move (drum parts and the shaft, which is symmetric about the axis): every
+    /// particle is tested against those of them that were within its reach at the last Verlet build
+    /// ([`crate::collision::NeighborList::static_near`]). At most 8.
     pub always: Vec<u16>,
     /// Agitator parts binned along x: `bins[k]` lists the parts whose x range meets bin k.
     pub bins: Vec<Vec<u16>>,

@@ -1,0 +1,124 @@
+# Yade 2023.02a version of scenes/drum_15pct.ron for the speed comparison (benches/reference/README.md).
+#
+#   cd benches/reference && python3 gen_stl.py && python3 gen_cloud.py
+#   BENCH_STEPS=2000 yade -j1 -n -x yade_drum.py
+#
+# Environment: BENCH_STEPS (timed steps, default 2000), WARMUP_STEPS (default 200),
+#   SETTLE_TIME (deposition time before bonding [s], default 0.5), REST_STEPS (steps after bonding, default 200),
+#   SPEED (rev/s, default 0.95), REF_DIR (folder with trough.stl, agitator.stl, cloud.txt; default: cwd),
+#   YADE_BED_CACHE (1 = cache the deposited, bonded bed in REF_DIR/.yade_cache and reuse it, as grist does; 0 = off).
+# Prints one line: yade particles=<n> steps=<N> seconds=<s> us_per_particle_step=<x>
+import hashlib
+import math
+import os
+import time
+
+from yade import ymport, utils
+
+REF = os.environ.get("REF_DIR", os.getcwd())
+N = int(os.environ.get("BENCH_STEPS", "2000"))
+WARMUP = int(os.environ.get("WARMUP_STEPS", "200"))
+SETTLE_TIME = float(os.environ.get("SETTLE_TIME", "0.5"))
+REST = int(os.environ.get("REST_STEPS", "200"))
+SPEED = float(os.environ.get("SPEED", "0.95"))
+DT = 3.58e-5  # Table III, fixed (scene time_step)
+
+def build_and_deposit():
+    """Facets, spheres, engines; deposit; bond. Returns (sphere ids, facet count, info string)."""
+    # Materials (PHYSICS.md §1, §4): cohesive fragile grains, non-cohesive CohFrictMat steel walls
+    # (CohFrictPhys on wall contacts: same kn, ks, tan(phi) as FrictPhys, but correct facet torques).
+    grain = O.materials.append(CohFrictMat(young=20e6, poisson=0.3, density=2092.0, frictionAngle=math.radians(40.3),
+                                           isCohesive=True, normalCohesion=61e3, shearCohesion=61e3, fragile=True,
+                                           momentRotationLaw=False, label="millet"))
+    steel = O.materials.append(CohFrictMat(young=200e9, poisson=0.3, density=7750.0, frictionAngle=math.radians(40.1),
+                                           isCohesive=False, normalCohesion=0.0, shearCohesion=0.0, fragile=True,
+                                           momentRotationLaw=False, label="steel"))
+    O.bodies.append(ymport.stl(os.path.join(REF, "trough.stl"), material=steel))
+    agitator_ids = O.bodies.append(ymport.stl(os.path.join(REF, "agitator.stl"), material=steel))
+    with open(os.path.join(REF, "cloud.txt")) as f:
+        for line in f:
+            if line.startswith("#") or not line.strip():
+                continue
+            x, y, z, r = map(float, line.split())
+            O.bodies.append(utils.sphere((x, y, z), r, material=grain))
+
+    # Engine loop of PHYSICS.md §0 (RotationEngine about the drum axis through the origin).
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),  # verletDist default -0.5 = 0.5 r_min
+        InteractionLoop(
+            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()],
+            [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(label="ip2"), Ip2_FrictMat_FrictMat_FrictPhys()],
+            [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(), Law2_ScGeom_FrictPhys_CundallStrack()],
+        ),
+        RotationEngine(ids=agitator_ids, rotationAxis=(1, 0, 0), angularVelocity=0.0, rotateAroundZero=True,
+                       zeroPoint=(0, 0, 0), label="rot"),
+        NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81), label="newton"),
+    ]
+    O.dt = DT
+
+    # Deposition: agitator at rest, Yade's default damping 0.2, for SETTLE_TIME or until unbalanced force < 1e-3.
+    t0 = time.time()
+    settle_steps = int(round(SETTLE_TIME / DT))
+    done = 0
+    while done < settle_steps:
+        k = min(200, settle_steps - done)
+        O.run(k, True)
+        done += k
+        unb = utils.unbalancedForce()
+        if done % 2000 == 0:
+            print("yade-settle t=%.3f s unbalanced=%.3e" % (O.time, unb))
+        if unb < 1e-3:
+            break
+    # Bond every contact now and every new contact from here on (the paper's protocol), then rest a little.
+    ip2.setCohesionNow = True
+    ip2.setCohesionOnNewContacts = True
+    O.run(REST, True)
+    bonds = sum(1 for i in O.interactions if i.isReal and not i.phys.cohesionBroken)
+    info = "settle_steps=%d unbalanced=%.3e bonds_at_activation=%d deposition_wall_s=%.1f" % (
+        done, unb, bonds, time.time() - t0)
+    return info
+
+
+def cache_path():
+    """The deposited bed is cached like grist's .grist_cache: keyed on the inputs that determine it."""
+    if os.environ.get("YADE_BED_CACHE", "1") == "0":
+        return None
+    h = hashlib.sha1()
+    for name in ("cloud.txt", "trough.stl", "agitator.stl", "yade_drum.py"):
+        with open(os.path.join(REF, name), "rb") as f:
+            h.update(f.read())
+    h.update(("%r %r %r" % (SETTLE_TIME, REST, DT)).encode())
+    return os.path.join(REF, ".yade_cache", "bed-%s.yade.gz" % h.hexdigest()[:16])
+
+
+path = cache_path()
+if path and os.path.exists(path):
+    O.load(path)
+    with open(path + ".info") as f:
+        info = f.read().strip() + " from_cache=1"
+else:
+    info = build_and_deposit() + " from_cache=0"
+    if path:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        O.save(path)
+        with open(path + ".info", "w") as f:
+            f.write(info.replace(" from_cache=0", "") + "\n")
+newton = [e for e in O.engines if isinstance(e, NewtonIntegrator)][0]
+rot = [e for e in O.engines if isinstance(e, RotationEngine)][0]
+sphere_ids = [b.id for b in O.bodies if isinstance(b.shape, Sphere)]
+n_facets = sum(1 for b in O.bodies if isinstance(b.shape, Facet))
+
+# Mixing: damping 0, agitator at SPEED rev/s about +x; warm-up, then the timed steps.
+newton.damping = 0.0
+rot.angularVelocity = 2 * math.pi * SPEED
+O.run(WARMUP, True)
+t0 = time.time()
+O.run(N, True)
+sec = time.time() - t0
+
+n = len(sphere_ids)
+contacts = sum(1 for i in O.interactions if i.isReal)
+bonded = sum(1 for i in O.interactions if i.isReal and not i.phys.cohesionBroken)
+print("yade-info facets=%d %s contacts_after=%d bonded_after=%d" % (n_facets, info, contacts, bonded))
+print("yade particles=%d steps=%d seconds=%.4f us_per_particle_step=%.4f" % (n, N, sec, sec / (n * N) * 1e6))
