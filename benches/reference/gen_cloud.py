@@ -20,7 +20,8 @@ import os
 import random
 import sys
 
-import gen_stl as g
+sys.dont_write_bytecode = True
+import gen_stl as g  # noqa: E402
 
 COUNT = 3713
 D_MIN, D_MAX = 0.009, 0.011

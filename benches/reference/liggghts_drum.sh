@@ -21,10 +21,11 @@ LOG=log.liggghts
 "$BIN" -in in.drum -var NSTEPS "$N" "$@" -log "$LOG" > /dev/null
 awk -v n="$N" '
   /^TIMED_RUN_BEGIN/ { t = 1 }
-  t && /^Loop time of/ { sec = $4; atoms = $(NF-8) ; for (i = 1; i <= NF; i++) if ($i == "with") atoms = $(i+1); t = 0; found = 1 }
+  t && /^ +[0-9]+ +[0-9]+ / { if (c0 == "") c0 = $4; c1 = $4 }
+  t && /^Loop time of/ { sec = $4; for (i = 1; i <= NF; i++) if ($i == "with") atoms = $(i+1); t = 0; found = 1 }
   /^SETTLE steps=/ { split($2, a, "="); settle = a[2] }
   END {
     if (!found) { print "liggghts: no timed Loop time line in log.liggghts" > "/dev/stderr"; exit 3 }
-    printf "liggghts-info settle_steps=%s log=log.liggghts\n", settle
+    printf "liggghts-info settle_steps=%s timed_contacts_grain_grain=%d->%d log=log.liggghts\n", settle, c0 / 2, c1 / 2
     printf "liggghts particles=%d steps=%d seconds=%.4f us_per_particle_step=%.4f\n", atoms, n, sec, sec / (atoms * n) * 1e6
   }' "$LOG"

@@ -113,12 +113,28 @@ n_facets = sum(1 for b in O.bodies if isinstance(b.shape, Facet))
 newton.damping = 0.0
 rot.angularVelocity = 2 * math.pi * SPEED
 O.run(WARMUP, True)
+
+
+def contacts():
+    """Real contacts: (grain-grain, grain-wall)."""
+    gg = gw = 0
+    for i in O.interactions:
+        if i.isReal:
+            if isinstance(O.bodies[i.id1].shape, Facet) or isinstance(O.bodies[i.id2].shape, Facet):
+                gw += 1
+            else:
+                gg += 1
+    return gg, gw
+
+
+c0 = contacts()
 t0 = time.time()
 O.run(N, True)
 sec = time.time() - t0
 
 n = len(sphere_ids)
-contacts = sum(1 for i in O.interactions if i.isReal)
+c1 = contacts()
 bonded = sum(1 for i in O.interactions if i.isReal and not i.phys.cohesionBroken)
-print("yade-info facets=%d %s contacts_after=%d bonded_after=%d" % (n_facets, info, contacts, bonded))
+print("yade-info facets=%d %s timed_contacts_grain_grain=%d->%d timed_contacts_grain_wall=%d->%d bonded_after=%d"
+      % (n_facets, info, c0[0], c1[0], c0[1], c1[1], bonded))
 print("yade particles=%d steps=%d seconds=%.4f us_per_particle_step=%.4f" % (n, N, sec, sec / (n * N) * 1e6))

@@ -51,17 +51,25 @@ impl Touch {
     }
 }
 
+/// Force and torque a particle-pair contact applies this step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlotForce {
+    /// Force on body 2 (the higher index) \[N\]; body 1 gets the opposite.
+    pub force2: DVec3,
+    /// Torque on body 1 \[N·m\], lever arm and law moment included. Body 2's follows without storage:
+    /// t2 = (x1 − x2) × f2 − t1 (the two lever arms meet at the contact point).
+    pub torque1: DVec3,
+}
+
 /// Particle–particle contact state, one entry per Verlet-list slot.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct PairContacts {
     pub touch: Vec<Touch>,
     /// This step's normal and overlap, and last step's normal (narrow phase).
     pub contact: Vec<ContactPoint>,
-    /// Force on body 2 (the higher index) \[N\]; body 1 gets the opposite.
-    pub force2: Vec<DVec3>,
-    /// Torque on body 1 \[N·m\], lever arm and law moment included. Body 2's follows without storage:
-    /// t2 = (x1 − x2) × f2 − t1 (the two lever arms meet at the contact point).
-    pub torque1: Vec<DVec3>,
+    /// The law's output per slot; zero for slots without a contact, so the force reduction can add
+    /// every incident slot without looking at `touch`.
+    pub out: Vec<SlotForce>,
     /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
     pub lost: u64,
     /// Contacts created this step (lets the bond system skip steps without new contacts).
@@ -73,8 +81,7 @@ impl PairContacts {
     pub fn resize(&mut self, n: usize) {
         self.touch.resize(n, Touch::None);
         self.contact.resize(n, ContactPoint::default());
-        self.force2.resize(n, DVec3::ZERO);
-        self.torque1.resize(n, DVec3::ZERO);
+        self.out.resize(n, SlotForce::default());
     }
 
     /// Number of real contacts.

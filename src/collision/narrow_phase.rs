@@ -8,7 +8,7 @@
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
-use super::contacts::{ContactPoint, NO_WALL, PairContacts, Touch, WALL_SLOTS, WallContacts};
+use super::contacts::{ContactPoint, NO_WALL, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
@@ -37,6 +37,8 @@ pub fn remap_pair_contacts(
     }
     pc.touch = touch;
     pc.contact = contact;
+    let out = remap.iter().map(|&o| if o == NO_SLOT { SlotForce::default() } else { pc.out[o as usize] }).collect();
+    pc.out = out;
     let n = remap.len();
     pc.resize(n);
 }

@@ -28,9 +28,9 @@ pub struct NeighborList {
     /// Particle positions at the last build.
     pub pos_at_build: Vec<DVec3>,
     /// Incidence lists: the slots of particle p are `incidence[start[p]..start[p+1]]`, ascending;
-    /// each entry is `slot << 1 | side`, side 0 when p is body 1 of the pair and 1 when it is body 2.
+    /// each entry is (`slot << 1 | side`, partner), side 0 when p is body 1 of the pair and 1 when it is body 2.
     pub incidence_start: Vec<u32>,
-    pub incidence: Vec<u32>,
+    pub incidence: Vec<(u32, u32)>,
     /// Set on the step of a rebuild: new slot → old slot of the same pair, or [`NO_SLOT`].
     pub remap: Option<Vec<u32>>,
     /// Number of builds so far.
@@ -81,11 +81,11 @@ impl NeighborList {
         }
         let mut fill = count.clone();
         self.incidence.clear();
-        self.incidence.resize(2 * self.pairs.len(), 0);
+        self.incidence.resize(2 * self.pairs.len(), (0, 0));
         for (slot, p) in self.pairs.iter().enumerate() {
             for side in 0..2 {
                 let q = p[side] as usize;
-                self.incidence[fill[q] as usize] = (slot as u32) << 1 | side as u32;
+                self.incidence[fill[q] as usize] = ((slot as u32) << 1 | side as u32, p[1 - side]);
                 fill[q] += 1;
             }
         }
@@ -94,7 +94,7 @@ impl NeighborList {
 
     /// Slots and sides of particle `p`.
     #[inline]
-    pub fn incident(&self, p: usize) -> &[u32] {
+    pub fn incident(&self, p: usize) -> &[(u32, u32)] {
         &self.incidence[self.incidence_start[p] as usize..self.incidence_start[p + 1] as usize]
     }
 }

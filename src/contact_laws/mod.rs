@@ -24,7 +24,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
-use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
+use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
@@ -372,11 +372,11 @@ pub fn apply_contact_law<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let hist = &mut *hist;
     let pc = &mut *pc;
-    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.force2, &mut pc.torque1)
+    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.out)
         .into_par_iter()
         .enumerate()
         .with_min_len(1024)
-        .filter_map(|(slot, (pair, touch, cp, h, f2, t1))| {
+        .filter_map(|(slot, (pair, touch, cp, h, out))| {
             if *touch == Touch::None {
                 return None;
             }
@@ -384,13 +384,13 @@ pub fn apply_contact_law<L: ContactLaw>(
             let g = pair_geom(c, i, j, cp, *touch, dt);
             match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
-                    *f2 = force2;
-                    *t1 = (g.point - c.pos[i]).cross(-force2) - moment2;
+                    *out = SlotForce { force2, torque1: (g.point - c.pos[i]).cross(-force2) - moment2 };
                     Some((cp.overlap_m / c.radius[i].min(c.radius[j]), slot, false))
                 }
                 LawOutcome::Erase => {
                     *touch = Touch::None;
                     *h = L::History::default();
+                    *out = SlotForce::default();
                     None
                 }
             }

@@ -82,20 +82,16 @@ pub fn integrate_leapfrog(
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
             let xp = pos[p];
-            for &e in list.incident(p) {
-                let slot = (e >> 1) as usize;
-                if !pc.touch[slot].is_real() {
-                    continue;
-                }
-                let f2 = pc.force2[slot];
+            // Slots without a contact hold zeros (see `PairContacts::out`), so no test is needed.
+            for &(e, other) in list.incident(p) {
+                let o = &pc.out[(e >> 1) as usize];
                 if e & 1 == 0 {
-                    f -= f2;
-                    t += pc.torque1[slot];
+                    f -= o.force2;
+                    t += o.torque1;
                 } else {
                     // t2 = (x1 − x2) × f2 − t1
-                    let other = list.pairs[slot][0] as usize;
-                    f += f2;
-                    t += (pos[other] - xp).cross(f2) - pc.torque1[slot];
+                    f += o.force2;
+                    t += (pos[other as usize] - xp).cross(o.force2) - o.torque1;
                 }
             }
             for k in p * WALL_SLOTS..(p + 1) * WALL_SLOTS {

@@ -49,9 +49,9 @@ pub fn unbalanced_force(cache: &ParticleCache, pc: &PairContacts, wc: &WallConta
         .fold((0.0, 0usize), |a, b| (a.0 + b.0, a.1 + b.1));
     let mut den = 0.0;
     let mut ncont = 0usize;
-    for (f, t) in pc.force2.iter().zip(&pc.touch) {
+    for (o, t) in pc.out.iter().zip(&pc.touch) {
         if t.is_real() {
-            den += f.length();
+            den += o.force2.length();
             ncont += 1;
         }
     }

@@ -127,6 +127,8 @@ impl Snapshot {
             pc.touch = self.pair_touch.iter().map(|&b| touch_from(b)).collect();
             pc.contact = self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
             let m = self.pairs.len();
+            // No stale forces: slots without a contact must hold zeros (PairContacts::out).
+            pc.out.clear();
             pc.resize(m);
         }
         {

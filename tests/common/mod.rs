@@ -94,7 +94,7 @@ pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::
     if !pc.touch[slot].is_real() {
         return None;
     }
-    Some((pc.contact[slot], pc.force2[slot], hist.pair[slot]))
+    Some((pc.contact[slot], pc.out[slot].force2, hist.pair[slot]))
 }
 
 /// Real wall contacts of particle p: (wall id, geometry, force on the particle, history).
