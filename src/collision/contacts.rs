@@ -72,8 +72,8 @@ pub struct PairContacts {
     pub out: Vec<SlotForce>,
     /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
     pub lost: u64,
-    /// Contacts created this step (lets the bond system skip steps without new contacts).
-    pub new_count: usize,
+    /// Slots whose contact was created this step, ascending (the bond system visits only these).
+    pub new_slots: Vec<u32>,
 }
 
 impl PairContacts {
@@ -104,8 +104,8 @@ pub struct WallContacts {
     pub moment: Vec<DVec3>,
     /// Contact point of this step's law evaluation \[m\] (for lever arms after the particle moved).
     pub point: Vec<DVec3>,
-    /// Contacts created this step.
-    pub new_count: usize,
+    /// Wall slots whose contact was created this step, ascending.
+    pub new_slots: Vec<u32>,
 }
 
 impl WallContacts {

@@ -47,7 +47,7 @@ pub fn remap_pair_contacts(
 pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>) {
     let c = &*cache;
     let pc = &mut *pc;
-    pc.new_count = (&list.pairs, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).map(|(pair, touch, contact)| {
+    (&list.pairs, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).for_each(|(pair, touch, contact)| {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
         let d = c.pos[j] - c.pos[i];
         let dist2 = d.length_squared();
@@ -58,14 +58,15 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
         } else if dist2 <= rsum * rsum {
             *touch = Touch::New;
         } else {
-            return 0;
+            return;
         }
         let dist = dist2.sqrt();
         let normal = d / dist;
         let normal_prev = if existing { contact.normal } else { normal };
         *contact = ContactPoint { normal, normal_prev, overlap_m: rsum - dist };
-        (!existing) as usize
-    }).sum();
+    });
+    // rayon's collect keeps the sequential order, so the list is ascending whatever the thread count
+    pc.new_slots = pc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
 }
 
 /// Particle–wall detection and geometry (set `NarrowPhase`).
@@ -117,7 +118,7 @@ pub fn detect_wall_contacts(
             if overflow { Some(p) } else { None }
         })
         .min();
-    wc.new_count = wc.touch.par_iter().with_min_len(4096).filter(|t| **t == Touch::New).count();
+    wc.new_slots = wc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
     if let Some(p) = overflow {
         health.fail(format!("particle {p} touches more than {WALL_SLOTS} wall parts at once (wall-slot overflow)"));
     }

@@ -292,6 +292,7 @@ pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &Con
 
 /// New-contact physics and bond creation (set `Bonds`): every new contact gets `L::init`; it is bonded
 /// when `bond_new_contacts` is on; on the activation step every real contact is bonded (setCohesionNow).
+/// On ordinary steps only the narrow phase's `new_slots` are visited.
 #[allow(clippy::too_many_arguments)]
 pub fn init_contacts_and_bonds<L: ContactLaw>(
     params: Res<LawParams<L>>,
@@ -308,41 +309,47 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
     let hist = &mut *hist;
-    if !now && pc.new_count == 0 && wc.new_count == 0 {
-        return;
+    let pair_one = |slot: usize, h: &mut L::History| {
+        let touch = pc.touch[slot];
+        if touch == Touch::None {
+            return;
+        }
+        let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
+        let info = pair_info(m, c, i, j);
+        let g = pair_geom(c, i, j, &pc.contact[slot], touch, dt);
+        if touch == Touch::New {
+            *h = L::init(p, &info, &g);
+        }
+        if now || on_new {
+            L::bond(p, &info, &g, h);
+        }
+    };
+    let wall_one = |k: usize, h: &mut L::History| {
+        let touch = wc.touch[k];
+        if touch == Touch::None {
+            return;
+        }
+        let (w, part) = (wc.wall[k], k / WALL_SLOTS);
+        let info = wall_info(m, &walls, c, w, part);
+        let g = wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt);
+        if touch == Touch::New {
+            *h = L::init(p, &info, &g);
+        }
+        if now || on_new {
+            L::bond(p, &info, &g, h);
+        }
+    };
+    if now {
+        hist.pair.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| pair_one(k, h));
+        hist.wall.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| wall_one(k, h));
+    } else {
+        for &k in &pc.new_slots {
+            pair_one(k as usize, &mut hist.pair[k as usize]);
+        }
+        for &k in &wc.new_slots {
+            wall_one(k as usize, &mut hist.wall[k as usize]);
+        }
     }
-    (&list.pairs, &pc.touch, &pc.contact, &mut hist.pair).into_par_iter().with_min_len(2048).for_each(
-        |(pair, &touch, cp, h)| {
-            if touch == Touch::None || (touch == Touch::Existing && !now) {
-                return;
-            }
-            let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let info = pair_info(m, c, i, j);
-            let g = pair_geom(c, i, j, cp, touch, dt);
-            if touch == Touch::New {
-                *h = L::init(p, &info, &g);
-            }
-            if now || on_new {
-                L::bond(p, &info, &g, h);
-            }
-        },
-    );
-    (&wc.wall, &wc.touch, &wc.contact, &mut hist.wall).into_par_iter().enumerate().with_min_len(2048).for_each(
-        |(k, (&w, &touch, cp, h))| {
-            if touch == Touch::None || (touch == Touch::Existing && !now) {
-                return;
-            }
-            let part = k / WALL_SLOTS;
-            let info = wall_info(m, &walls, c, w, part);
-            let g = wall_geom(c, &walls, w, part, cp, touch, dt);
-            if touch == Touch::New {
-                *h = L::init(p, &info, &g);
-            }
-            if now || on_new {
-                L::bond(p, &info, &g, h);
-            }
-        },
-    );
 }
 
 /// Largest overlap ratio of a step and where it was: (u_n / min radius, pair slot or wall slot, is_wall).

@@ -48,9 +48,17 @@ pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
 #[inline]
 pub fn step_rotation(w: DVec3, wn: f64, dt: f64) -> DQuat {
     let h = 0.5 * wn * dt;
+    // Multiplications by rounded reciprocals (no divisions in the hot loop): still exact to round-off.
+    const S3: f64 = 1.0 / 6.0;
+    const S5: f64 = 1.0 / 20.0;
+    const S7: f64 = 1.0 / 42.0;
+    const C2: f64 = 0.5;
+    const C4: f64 = 1.0 / 12.0;
+    const C6: f64 = 1.0 / 30.0;
+    const C8: f64 = 1.0 / 56.0;
     let (s, c) = if h < 1e-2 {
         let h2 = h * h;
-        (h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0))), 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0))))
+        (h * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))), 1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))))
     } else {
         h.sin_cos()
     };
