@@ -7,8 +7,13 @@ use grist::protocol::{RunOptions, deposit_and_bond, mix_at};
 use grist::scene::load_scene;
 
 fn run(threads: usize) -> (Vec<u64>, Vec<u64>) {
+    run_with(threads, 0.5)
+}
+
+fn run_with(threads: usize, skin_factor: f64) -> (Vec<u64>, Vec<u64>) {
     let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
     scene.file.deposition.max_time_s = 0.15;
+    scene.file.neighbor.skin_factor = skin_factor;
     let mut opts = RunOptions::from_scene(&scene);
     opts.threads = Some(threads);
     opts.spinup_revs = 0.0;
@@ -33,4 +38,14 @@ fn one_and_two_threads_give_bitwise_identical_runs() {
     let first = s1.iter().zip(&s2).position(|(a, b)| a != b);
     assert!(first.is_none(), "state differs first at component {first:?}");
     assert_eq!(t1, t2, "torque traces differ");
+}
+
+/// The Verlet skin only decides which non-touching pairs are listed; forces are summed per particle in
+/// partner order over real contacts, so a different skin (and rebuild schedule) gives the same bits.
+#[test]
+fn verlet_skin_does_not_change_results() {
+    let (s1, t1) = run_with(2, 0.5);
+    let (s2, t2) = run_with(2, 1.2);
+    assert!(s1 == s2, "state depends on the Verlet skin");
+    assert_eq!(t1, t2);
 }

@@ -104,7 +104,9 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
-/// Key of the deposited bed: everything that determines it, with grist's snapshot format.
+/// Key of the deposited bed: everything that determines it, with grist's snapshot format. The Verlet skin
+/// is left out on purpose: it changes which non-touching pairs are listed, never the result
+/// (`tests/determinism.rs::verlet_skin_does_not_change_results`).
 pub fn bed_key(scene: &Scene) -> u64 {
     let f = &scene.file;
     let parts = (
@@ -118,7 +120,6 @@ pub fn bed_key(scene: &Scene) -> u64 {
         &f.particles,
         &f.contact_law,
         scene.dt_s().to_bits(),
-        &f.neighbor,
         &f.deposition,
         &f.cohesion,
         f.safety.max_overlap_ratio.to_bits(),
