@@ -5,6 +5,7 @@
 //! the run protocol of the founding paper (deposition, cohesion activation, mixing at each speed) is in
 //! [`protocol`].
 
+pub mod bonds;
 pub mod cli;
 pub mod collision;
 pub mod contact_laws;

@@ -41,9 +41,11 @@ fn run_reports_schema_and_power_growing_with_speed() {
     let speeds = r["speeds"].as_array().unwrap();
     assert_eq!(speeds.len(), 2);
     for s in speeds {
-        for key in ["rev_per_s", "power_w", "power_std_w", "torque_nm"] {
+        for key in ["rev_per_s", "power_w", "torque_nm"] {
             assert!(s[key].as_f64().is_some(), "speeds[].{key} missing");
         }
+        // null with fewer than two 1-s windows (1 rev at 1.27 rev/s is 0.79 s)
+        assert!(s["power_std_w"].is_f64() || (s["power_std_w"].is_null() && s["windows"].as_u64().unwrap() < 2), "power_std_w: {s}");
     }
     let p: Vec<f64> = speeds.iter().map(|s| s["power_w"].as_f64().unwrap()).collect();
     assert!(p[0] > 0.0 && p[1] > p[0], "power must be positive and grow with speed: {p:?}");

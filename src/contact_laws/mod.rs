@@ -5,7 +5,7 @@
 //! computation. [`ContactLawPlugin<L>`] then registers, for that law only:
 //! - `ContactHistory<L::History>` (a resource aligned slot for slot with the core's contact arrays),
 //! - [`remap_history::<L>`] in `BroadPhase` (history follows pairs across Verlet rebuilds),
-//! - [`init_contacts_and_bonds::<L>`] in `Bonds` (new contacts get physics; bonds form),
+//! - [`crate::bonds::lifecycle::init_contacts_and_bonds::<L>`] in `Bonds` (new contacts get physics; bonds form),
 //! - [`apply_contact_law::<L>`] in `Forces`.
 //!
 //! A scene picks its law by name through a [`LawRegistry`]; adding a law means implementing the trait
@@ -150,7 +150,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
         });
         sim.schedule.add_systems((
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
-            init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
+            crate::bonds::lifecycle::init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
             apply_contact_law::<L>.in_set(StepSystems::Forces),
         ));
     }
@@ -236,8 +236,9 @@ pub fn remap_history<L: ContactLaw>(list: Res<NeighborList>, cache: Res<Particle
     hist.pair = remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
 }
 
+/// What a law knows about particles i and j (materials, masses, orientations).
 #[inline]
-fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: usize) -> PairInfo<'a> {
+pub(crate) fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: usize) -> PairInfo<'a> {
     let (a, b) = (c.material[i], c.material[j]);
     PairInfo {
         mat1: &m.list[a as usize],
@@ -253,8 +254,9 @@ fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: usize) -> Pai
     }
 }
 
+/// What a law knows about wall part `wall` and particle p.
 #[inline]
-fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, wall: u16, p: usize) -> PairInfo<'a> {
+pub(crate) fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, wall: u16, p: usize) -> PairInfo<'a> {
     let w = &walls.list[wall as usize];
     PairInfo {
         mat1: &m.list[w.material as usize],
@@ -288,68 +290,6 @@ pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &Con
     let w = &walls.list[wall as usize];
     let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
     wall_sphere(&body(c, p), cp.normal, cp.overlap_m, |x| w.velocity_at(x), w.angular_velocity(), prev, dt)
-}
-
-/// New-contact physics and bond creation (set `Bonds`): every new contact gets `L::init`; it is bonded
-/// when `bond_new_contacts` is on; on the activation step every real contact is bonded (setCohesionNow).
-/// On ordinary steps only the narrow phase's `new_slots` are visited.
-#[allow(clippy::too_many_arguments)]
-pub fn init_contacts_and_bonds<L: ContactLaw>(
-    params: Res<LawParams<L>>,
-    materials: Res<Materials>,
-    walls: Res<Walls>,
-    cache: Res<ParticleCache>,
-    ctl: Res<StepControl>,
-    list: Res<NeighborList>,
-    pc: Res<PairContacts>,
-    wc: Res<WallContacts>,
-    mut hist: ResMut<ContactHistory<L>>,
-) {
-    let p = &params.0;
-    let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
-    let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
-    let hist = &mut *hist;
-    let pair_one = |slot: usize, h: &mut L::History| {
-        let touch = pc.touch[slot];
-        if touch == Touch::None {
-            return;
-        }
-        let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
-        let info = pair_info(m, c, i, j);
-        let g = pair_geom(c, i, j, &pc.contact[slot], touch, dt);
-        if touch == Touch::New {
-            *h = L::init(p, &info, &g);
-        }
-        if now || on_new {
-            L::bond(p, &info, &g, h);
-        }
-    };
-    let wall_one = |k: usize, h: &mut L::History| {
-        let touch = wc.touch[k];
-        if touch == Touch::None {
-            return;
-        }
-        let (w, part) = (wc.wall[k], k / WALL_SLOTS);
-        let info = wall_info(m, &walls, c, w, part);
-        let g = wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt);
-        if touch == Touch::New {
-            *h = L::init(p, &info, &g);
-        }
-        if now || on_new {
-            L::bond(p, &info, &g, h);
-        }
-    };
-    if now {
-        hist.pair.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| pair_one(k, h));
-        hist.wall.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| wall_one(k, h));
-    } else {
-        for &k in &pc.new_slots {
-            pair_one(k as usize, &mut hist.pair[k as usize]);
-        }
-        for &k in &wc.new_slots {
-            wall_one(k as usize, &mut hist.wall[k as usize]);
-        }
-    }
 }
 
 /// Largest overlap ratio of a step and where it was: (u_n / min radius, pair slot or wall slot, is_wall).

@@ -94,6 +94,14 @@ pub fn measure_bed(
     if diag.kinetic_energy_j > health.max_kinetic_energy_j || !diag.kinetic_energy_j.is_finite() {
         let e = diag.kinetic_energy_j;
         let limit = health.max_kinetic_energy_j;
-        health.fail(format!("kinetic energy {e:.4e} J exceeds the runaway limit {limit:.4e} J"));
+        // Name the most energetic particle: where a runaway usually starts.
+        let (p, ep) = (0..cache.len())
+            .map(|p| (p, 0.5 * cache.mass[p] * cache.vel[p].length_squared()))
+            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        health.fail(format!(
+            "kinetic energy {e:.4e} J exceeds the runaway limit {limit:.4e} J; fastest particle {p} at {:?} with {ep:.3e} J (v = {:?} m/s)",
+            cache.pos.get(p),
+            cache.vel.get(p)
+        ));
     }
 }

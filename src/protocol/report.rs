@@ -18,7 +18,9 @@ pub struct BedFacts {
     pub bed_mass_kg: f64,
     /// Σ particle volumes \[m³\].
     pub solid_volume_m3: f64,
-    /// Height of the bed surface above the trough bottom \[m\]: the 98th percentile of particle tops.
+    /// Height of the bed surface above the trough bottom \[m\]: the median, over d_max × d_max columns
+    /// (x, y) that hold particles, of the highest particle top in the column (robust to the few grains
+    /// that rest on blades above the bed).
     pub fill_height_m: f64,
     /// Drum volume below the bed surface / drum volume.
     pub fill_fraction: f64,
@@ -33,9 +35,16 @@ impl BedFacts {
         let d = &scene.file.drum;
         let mass: f64 = cache.mass.iter().sum();
         let solid: f64 = cache.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
-        let mut tops: Vec<f64> = cache.pos.iter().zip(&cache.radius).map(|(p, r)| p.z + r).collect();
+        let col = scene.file.particles.diameter_max_m;
+        let mut columns: std::collections::BTreeMap<(i64, i64), f64> = std::collections::BTreeMap::new();
+        for (p, r) in cache.pos.iter().zip(&cache.radius) {
+            let key = ((p.x / col).floor() as i64, (p.y / col).floor() as i64);
+            let top = columns.entry(key).or_insert(f64::NEG_INFINITY);
+            *top = top.max(p.z + r);
+        }
+        let mut tops: Vec<f64> = columns.into_values().collect();
         tops.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
-        let top = if tops.is_empty() { -d.trough_radius_m } else { tops[((tops.len() as f64 * 0.98) as usize).min(tops.len() - 1)] };
+        let top = if tops.is_empty() { -d.trough_radius_m } else { tops[tops.len() / 2] };
         let bulk = d.length_m * cross_section_below_m2(d, top);
         let vol = drum_volume_m3(d);
         BedFacts {
@@ -135,15 +144,15 @@ impl RunReport {
             if d.from_cache { ", from cache" } else { "" },
             d.bonds_at_activation
         );
-        s += "rev/s | power W (± std of window means) | torque N·m | paper-style W (dropped) | measured W | paper sim. W | rel. error | wedged steps\n";
+        s += "rev/s | power W (± std of window means) | torque N·m | paper-style W (dropped/samples) | measured W | paper sim. W | rel. error | wedged grains\n";
         for r in &self.speeds {
             let x = &r.sim;
             let opt = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
             s += &format!(
-                "{:5.2} | {:8.2} ± {:6.2} ({} × {:.1} s) | {:8.4} | {:>7} ({}/{}) | {:>7} | {:>7} | {:>7} | {:5.1}%\n",
+                "{:5.2} | {:8.2} ± {:>6} ({} × {:.1} s) | {:8.4} | {:>7} ({}/{}) | {:>7} | {:>7} | {:>7} | {:6.1}\n",
                 x.rev_per_s,
                 x.power_w,
-                x.power_std_w,
+                x.power_std_w.map(|v| format!("{v:.2}")).unwrap_or_else(|| "n/a".into()),
                 x.windows,
                 x.window_s,
                 x.torque_nm,
@@ -153,7 +162,7 @@ impl RunReport {
                 opt(r.measured_power_w),
                 opt(r.paper_simulated_power_w),
                 r.rel_error_vs_measured.map(|e| format!("{:+.1}%", e * 100.0)).unwrap_or_else(|| "-".into()),
-                x.wedged_step_fraction * 100.0
+                x.wedged_particles_mean
             );
         }
         s
@@ -169,7 +178,7 @@ impl RunReport {
                 "{},{},{},{},{},{},{},{}\n",
                 r.sim.rev_per_s,
                 r.sim.power_w,
-                r.sim.power_std_w,
+                o(r.sim.power_std_w),
                 r.sim.torque_nm,
                 o(r.sim.paper_style_power_w),
                 o(r.measured_power_w),

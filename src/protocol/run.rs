@@ -249,8 +249,8 @@ pub struct SpeedResult {
     pub rev_per_s: f64,
     /// Exact shaft work / measuring time \[W\].
     pub power_w: f64,
-    /// Standard deviation of the window means \[W\] (`window_s` windows).
-    pub power_std_w: f64,
+    /// Standard deviation of the window means \[W\] (`window_s` windows); None with fewer than two windows.
+    pub power_std_w: Option<f64>,
     /// Mean torque of the particles on the agitator about +x \[N·m\] (negative: it resists).
     pub torque_nm: f64,
     pub window_s: f64,
@@ -320,7 +320,7 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
     Ok(SpeedResult {
         rev_per_s,
         power_w: log.mean_power_w(),
-        power_std_w: log.window_std_w(),
+        power_std_w: (log.window_means_w.len() >= 2).then(|| log.window_std_w()),
         torque_nm: log.mean_torque_nm(),
         window_s: mix.window_s,
         windows: log.window_means_w.len(),

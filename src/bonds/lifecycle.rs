@@ -1,0 +1,78 @@
+//! The cohesive bond lifecycle (Yade's Ip2 side of it, PHYSICS.md §1): new contacts get their law's
+//! physics, and become bonds at cohesion activation (setCohesionNow: every real contact, once) and, when
+//! enabled, at creation (setCohesionOnNewContacts). Breaking happens inside the law (`Forces` set), where
+//! Yade decides it with the same step's trial forces: in tension beyond the normal adhesion, in shear beyond
+//! the shear adhesion + friction; a broken pair that touches again later is a new contact and is bonded
+//! again. Bond state is law history (`ContactHistory<L>`), not an entity.
+
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+
+use crate::collision::{NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts};
+use crate::contact_laws::{ContactHistory, ContactLaw, LawParams, pair_geom, pair_info, wall_geom, wall_info};
+use crate::dynamics::StepControl;
+use crate::geometry::Walls;
+use crate::materials::Materials;
+use crate::particles::ParticleCache;
+
+/// New-contact physics and bond creation (set `Bonds`): every new contact gets `L::init`; it is bonded
+/// when `bond_new_contacts` is on; on the activation step every real contact is bonded (setCohesionNow).
+/// On ordinary steps only the narrow phase's `new_slots` are visited.
+#[allow(clippy::too_many_arguments)]
+pub fn init_contacts_and_bonds<L: ContactLaw>(
+    params: Res<LawParams<L>>,
+    materials: Res<Materials>,
+    walls: Res<Walls>,
+    cache: Res<ParticleCache>,
+    ctl: Res<StepControl>,
+    list: Res<NeighborList>,
+    pc: Res<PairContacts>,
+    wc: Res<WallContacts>,
+    mut hist: ResMut<ContactHistory<L>>,
+) {
+    let p = &params.0;
+    let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
+    let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
+    let hist = &mut *hist;
+    let pair_one = |slot: usize, h: &mut L::History| {
+        let touch = pc.touch[slot];
+        if touch == Touch::None {
+            return;
+        }
+        let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
+        let info = pair_info(m, c, i, j);
+        let g = pair_geom(c, i, j, &pc.contact[slot], touch, dt);
+        if touch == Touch::New {
+            *h = L::init(p, &info, &g);
+        }
+        if now || on_new {
+            L::bond(p, &info, &g, h);
+        }
+    };
+    let wall_one = |k: usize, h: &mut L::History| {
+        let touch = wc.touch[k];
+        if touch == Touch::None {
+            return;
+        }
+        let (w, part) = (wc.wall[k], k / WALL_SLOTS);
+        let info = wall_info(m, &walls, c, w, part);
+        let g = wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt);
+        if touch == Touch::New {
+            *h = L::init(p, &info, &g);
+        }
+        if now || on_new {
+            L::bond(p, &info, &g, h);
+        }
+    };
+    if now {
+        hist.pair.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| pair_one(k, h));
+        hist.wall.par_iter_mut().enumerate().with_min_len(2048).for_each(|(k, h)| wall_one(k, h));
+    } else {
+        for &k in &pc.new_slots {
+            pair_one(k as usize, &mut hist.pair[k as usize]);
+        }
+        for &k in &wc.new_slots {
+            wall_one(k as usize, &mut hist.wall[k as usize]);
+        }
+    }
+}
