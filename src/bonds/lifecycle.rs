@@ -34,34 +34,27 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let (now, on_new) = (ctl.bond_now, ctl.bond_new_contacts);
     let hist = &mut *hist;
-    let pair_one = |slot: usize, h: &mut L::History| {
-        let touch = pc.touch[slot];
-        if touch == Touch::None {
-            return;
-        }
-        let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
-        let info = pair_info(m, c, i, j);
-        let g = pair_geom(c, i, j, &pc.contact[slot], touch, dt);
+    // Yade's Ip2: a new contact gets fresh physics; bond it if asked (both steps for either contact kind).
+    let init_and_bond = |touch: Touch, info: &crate::contact_laws::PairInfo, g: &crate::collision::ContactGeom, h: &mut L::History| {
         if touch == Touch::New {
-            *h = L::init(p, &info, &g);
+            *h = L::init(p, info, g);
         }
         if now || on_new {
-            L::bond(p, &info, &g, h);
+            L::bond(p, info, g, h);
+        }
+    };
+    let pair_one = |slot: usize, h: &mut L::History| {
+        let touch = pc.touch[slot];
+        if touch != Touch::None {
+            let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
+            init_and_bond(touch, &pair_info(m, c, i, j), &pair_geom(c, i, j, &pc.contact[slot], touch, dt), h);
         }
     };
     let wall_one = |k: usize, h: &mut L::History| {
         let touch = wc.touch[k];
-        if touch == Touch::None {
-            return;
-        }
-        let (w, part) = (wc.wall[k], k / WALL_SLOTS);
-        let info = wall_info(m, &walls, c, w, part);
-        let g = wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt);
-        if touch == Touch::New {
-            *h = L::init(p, &info, &g);
-        }
-        if now || on_new {
-            L::bond(p, &info, &g, h);
+        if touch != Touch::None {
+            let (w, part) = (wc.wall[k], k / WALL_SLOTS);
+            init_and_bond(touch, &wall_info(m, &walls, c, w, part), &wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt), h);
         }
     };
     if now {
