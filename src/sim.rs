@@ -6,6 +6,28 @@ use crate::measurement::{Health, HealthFailure};
 use crate::schedule::new_step_schedule;
 
 /// A simulation: the ECS world (entities, components, resources) and the step schedule.
+///
+/// ```
+/// use glam::DVec3;
+/// use grist::contact_laws::{ContactLawPlugin, coh_frict::{CohFrict, CohFrictParams}};
+/// use grist::core::{CoreConfig, ParticleInit};
+/// use grist::materials::Material;
+///
+/// // One sphere falling freely for 10 steps of 1 ms: Yade's leapfrog gives z = −g·dt²·n(n+1)/2.
+/// let mut sim = grist::Sim::with_core(CoreConfig {
+///     dt_s: 1e-3,
+///     gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
+///     skin_factor: 0.5,
+///     max_overlap_ratio: 0.1,
+///     materials: vec![Material::frictional("grain", 2092.0, 20e6, 0.3, 40.3)],
+/// });
+/// sim.add_plugin(&ContactLawPlugin::<CohFrict>::new(CohFrictParams::default()));
+/// sim.spawn_particle(ParticleInit::at(DVec3::ZERO, 0.005, 0));
+/// sim.prepare().unwrap();
+/// sim.run_steps(10).unwrap();
+/// let z = sim.particle_states()[0].0.z;
+/// assert!((z - (-9.81 * 1e-6 * 55.0)).abs() < 1e-15);
+/// ```
 pub struct Sim {
     pub world: World,
     pub schedule: Schedule,
