@@ -59,6 +59,7 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(ParticleCache::default());
         w.insert_resource(NeighborList::with_skin(0.0));
         w.insert_resource(SkinFactor(c.skin_factor));
+        w.insert_resource(SpawnCounts::default());
         w.insert_resource(PairContacts::default());
         w.insert_resource(WallContacts::default());
         w.insert_resource(Walls::default());
@@ -82,6 +83,13 @@ impl SimPlugin for CorePlugin {
     fn name(&self) -> &str {
         "grist_core"
     }
+}
+
+/// How many particles and wall parts were spawned: the next dense index of each.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct SpawnCounts {
+    pub particles: u32,
+    pub walls: u16,
 }
 
 /// Verlet skin factor (skin = factor · smallest radius), applied when the simulation is initialised.
@@ -118,7 +126,11 @@ impl Sim {
     /// Spawn a sphere; mass 4/3 π r³ ρ and inertia 2/5 m r² from its material. Returns its entity.
     pub fn spawn_particle(&mut self, p: ParticleInit) -> Entity {
         let density = self.world.resource::<Materials>().list[p.material as usize].density_kg_m3;
-        let index = self.world.query_filtered::<(), With<Particle>>().iter(&self.world).count() as u32;
+        let index = {
+            let mut n = self.world.resource_mut::<SpawnCounts>();
+            n.particles += 1;
+            n.particles - 1
+        };
         let m = sphere_mass(p.radius_m, density);
         let mut e = self.world.spawn((
             Particle,
@@ -155,7 +167,9 @@ impl Sim {
     }
 
     fn next_wall_id(&mut self) -> u16 {
-        self.world.query::<&WallPart>().iter(&self.world).count() as u16
+        let mut n = self.world.resource_mut::<SpawnCounts>();
+        n.walls += 1;
+        n.walls - 1
     }
 
     /// Finish setup: dense wall list and its axial bins, Verlet skin, contact arrays; build the schedule.

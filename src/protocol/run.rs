@@ -11,7 +11,6 @@ use serde::{Deserialize, Serialize};
 
 use super::build::build_sim;
 use super::snapshot::{SNAPSHOT_FORMAT, Snapshot};
-use crate::collision::{PairContacts, WallContacts};
 use crate::contact_laws::{ActiveLaw, LawRegistry};
 use crate::dynamics::{Phase, StepControl};
 use crate::measurement::{BedDiagnostics, Health, HealthFailure, PowerLog};
@@ -238,9 +237,7 @@ fn load_cached(bin: &Path, json: &Path, key: u64) -> Result<(Snapshot, Depositio
 }
 
 fn save_stats(path: &Path, stats: &DepositionStats) -> Result<(), String> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(stats).expect("stats serialise")).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} into place: {e}", tmp.display()))
+    super::report::write_atomic(path, serde_json::to_string_pretty(stats).expect("stats serialise").as_bytes())
 }
 
 /// Result of mixing at one speed.
@@ -338,9 +335,4 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
         particle_steps_per_s: (n_particles as f64 * (spin_steps + measure_steps) as f64) / wall.max(1e-9),
         torque_trace: log.trace.clone(),
     })
-}
-
-/// Real contacts now: (particle pairs, particle–wall).
-pub fn contact_counts(sim: &Sim) -> (usize, usize) {
-    (sim.world.resource::<PairContacts>().count_real(), sim.world.resource::<WallContacts>().count_real())
 }
