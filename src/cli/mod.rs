@@ -208,13 +208,15 @@ pub fn describe_scene(scene: &Scene) -> String {
         }
     }
     if let crate::scene::schema::TimeStepSpec::Fixed { dt_s, .. } = f.time_step {
-        let e_implied = pm.density_kg_m3 * (0.7 * 0.5 * d0 / dt_s).powi(2);
-        if (e_implied / pm.young_modulus_pa - 1.0).abs() > 0.05 {
-            s += &format!(
-                "note: dt = {dt_s:.3e} s equals 0.7·PWaveTimeStep only for E = {:.3e} Pa at r_min (scene E = {:.3e} Pa)\n",
-                e_implied, pm.young_modulus_pa
-            );
-        }
+        // The paper's consistency check: which E makes this dt 0.7 · PWaveTimeStep at the mean radius?
+        let e_implied = pm.density_kg_m3 * (0.7 * r / dt_s).powi(2);
+        s += &format!(
+            "dt = {dt_s:.3e} s is 0.7·PWaveTimeStep at the mean radius {:.2} mm for E = {:.3e} Pa (scene E = {:.3e} Pa){}\n",
+            r * 1e3,
+            e_implied,
+            pm.young_modulus_pa,
+            if (e_implied / pm.young_modulus_pa - 1.0).abs() > 0.05 { ": warning, inconsistent" } else { "" }
+        );
     }
     s
 }
