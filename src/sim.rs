@@ -89,11 +89,10 @@ impl Sim {
         let mut run = move || {
             for _ in 0..n {
                 schedule.run(world);
-                if let Some(h) = world.get_resource::<Health>() {
-                    if let Some(f) = &h.failure {
+                if let Some(h) = world.get_resource::<Health>()
+                    && let Some(f) = &h.failure {
                         return Err(f.clone());
                     }
-                }
             }
             Ok(())
         };

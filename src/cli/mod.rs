@@ -224,7 +224,7 @@ pub fn describe_scene(scene: &Scene) -> String {
 fn bench(args: BenchArgs) -> Result<(), RunError> {
     let scene = load_scene(&args.scene)?;
     let registry = LawRegistry::default();
-    if args.threads.iter().any(|&t| t == 0) {
+    if args.threads.contains(&0) {
         return Err(bad_flag("--threads", "thread counts must be >= 1".into()));
     }
     let mut opts = RunOptions::from_scene(&scene);

@@ -85,7 +85,7 @@ pub fn measure_bed(
     wc: Res<WallContacts>,
     mut health: ResMut<Health>,
 ) {
-    if diag.every_steps == 0 || (ctl.step + 1) % diag.every_steps != 0 {
+    if diag.every_steps == 0 || !(ctl.step + 1).is_multiple_of(diag.every_steps) {
         return;
     }
     diag.unbalanced_force = unbalanced_force(&cache, &pc, &wc, ctl.gravity_m_s2);

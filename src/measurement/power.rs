@@ -131,7 +131,7 @@ impl PowerLog {
         self.time_s += dt;
         self.window_work_j += power_w * dt;
         self.window_time_s += dt;
-        if self.steps % self.trace_every == 0 {
+        if self.steps.is_multiple_of(self.trace_every) {
             self.trace.push((self.time_s, torque_nm));
         }
         self.steps += 1;

@@ -156,8 +156,8 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
     let mut sim = build_sim(scene, registry)?;
     sim.set_threads(opts.threads).map_err(RunError::Other)?;
     let cached = opts.cache_dir.as_ref().map(|d| (d.join(format!("bed-{key:016x}.bin")), d.join(format!("bed-{key:016x}.json"))));
-    if let Some((bin, json)) = &cached {
-        if bin.exists() && json.exists() {
+    if let Some((bin, json)) = &cached
+        && bin.exists() && json.exists() {
             match load_cached(bin, json, key) {
                 Ok((snap, mut stats)) => {
                     snap.restore(&mut sim).map_err(RunError::Other)?;
@@ -169,7 +169,6 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
                 Err(e) => tracing::warn!("ignoring cached bed: {e}"),
             }
         }
-    }
     let started = Instant::now();
     let dep = &scene.file.deposition;
     let dt = scene.dt_s();
@@ -221,11 +220,10 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
         from_cache: false,
     };
     let snap = Snapshot::capture(&mut sim, key);
-    if let Some((bin, json)) = &cached {
-        if let Err(e) = snap.save(bin).and_then(|_| save_stats(json, &stats)) {
+    if let Some((bin, json)) = &cached
+        && let Err(e) = snap.save(bin).and_then(|_| save_stats(json, &stats)) {
             tracing::warn!("could not cache the deposited bed: {e}");
         }
-    }
     Ok((sim, snap, stats))
 }
 
