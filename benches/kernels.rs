@@ -2,8 +2,10 @@
 //! `cargo bench --bench kernels`. The bed is a box of spheres settled under gravity (no agitator), so
 //! the numbers isolate the particle work; the whole drum is measured by `grist bench`.
 
+use bevy_ecs::system::RunSystemOnce;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::DVec3;
+use grist::Sim;
 use grist::collision::NeighborList;
 use grist::contact_laws::coh_frict::{CohFrict, CohFrictParams};
 use grist::contact_laws::{ContactLawPlugin, apply_contact_law};
@@ -12,8 +14,6 @@ use grist::dynamics::Phase;
 use grist::geometry::{Shape, WallKind};
 use grist::materials::Material;
 use grist::particles::ParticleCache;
-use grist::Sim;
-use bevy_ecs::system::RunSystemOnce;
 
 /// n spheres (r 4.5–5.5 mm) on a jittered lattice in a box 0.2 m wide, settled for 3000 steps.
 fn settled_box(n: usize) -> Sim {
@@ -32,7 +32,13 @@ fn settled_box(n: usize) -> Sim {
     let side = 0.2;
     let per_row = (side / 0.0115) as usize;
     let length = (n as f64 / (per_row * 6) as f64).ceil() * 0.0115 + 0.02;
-    for (p, nrm) in [(DVec3::ZERO, DVec3::Z), (DVec3::ZERO, DVec3::X), (DVec3::ZERO, DVec3::Y), (DVec3::new(length, side, 0.0), DVec3::NEG_X), (DVec3::new(length, side, 0.0), DVec3::NEG_Y)] {
+    for (p, nrm) in [
+        (DVec3::ZERO, DVec3::Z),
+        (DVec3::ZERO, DVec3::X),
+        (DVec3::ZERO, DVec3::Y),
+        (DVec3::new(length, side, 0.0), DVec3::NEG_X),
+        (DVec3::new(length, side, 0.0), DVec3::NEG_Y),
+    ] {
         sim.spawn_wall(WallKind::Drum, Shape::Plane { point: p, normal: nrm }, 1);
     }
     let mut k = 0u64;

@@ -26,8 +26,7 @@ use crate::measurement::power::log_power;
 use crate::measurement::{AgitatorTorque, BedDiagnostics, Health, PowerLog, measure_agitator_torque};
 use crate::particles::cache::{gather_particles, scatter_particles};
 use crate::particles::{
-    AngularVelocity, Inertia, Kinematic, Mass, MaterialId, Particle, ParticleCache, ParticleIndex, Position, Radius, Velocity,
-    sphere_mass,
+    AngularVelocity, Inertia, Kinematic, Mass, MaterialId, Particle, ParticleCache, ParticleIndex, Position, Radius, Velocity, sphere_mass,
 };
 use crate::schedule::StepSystems;
 use crate::sim::{Sim, SimPlugin};
@@ -189,7 +188,11 @@ impl Sim {
             if part.id as usize != k {
                 return Err(format!("wall ids are not dense: part {} at position {k}", part.id));
             }
-            let (x_range, rho) = if part.kind.is_agitator() { shape.axial_radial_bounds() } else { ([f64::NEG_INFINITY, f64::INFINITY], [0.0, f64::INFINITY]) };
+            let (x_range, rho) = if part.kind.is_agitator() {
+                shape.axial_radial_bounds()
+            } else {
+                ([f64::NEG_INFINITY, f64::INFINITY], [0.0, f64::INFINITY])
+            };
             walls.list.push(WallEntry {
                 shape: *shape,
                 material: *mat,

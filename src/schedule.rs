@@ -58,10 +58,7 @@ pub fn new_step_schedule() -> Schedule {
     let mut schedule = Schedule::new(DemStep);
     schedule
         .set_executor(SingleThreadedExecutor::new())
-        .set_build_settings(ScheduleBuildSettings {
-            ambiguity_detection: LogLevel::Error,
-            ..Default::default()
-        })
+        .set_build_settings(ScheduleBuildSettings { ambiguity_detection: LogLevel::Error, ..Default::default() })
         .configure_sets(
             (
                 StepSystems::First,

@@ -65,9 +65,9 @@ impl Sim {
     pub fn set_threads(&mut self, threads: Option<usize>) -> Result<(), String> {
         self.pool = match threads {
             None => None,
-            Some(n) => Some(
-                rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().map_err(|e| format!("cannot start {n} threads: {e}"))?,
-            ),
+            Some(n) => {
+                Some(rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().map_err(|e| format!("cannot start {n} threads: {e}"))?)
+            }
         };
         Ok(())
     }
@@ -90,9 +90,10 @@ impl Sim {
             for _ in 0..n {
                 schedule.run(world);
                 if let Some(h) = world.get_resource::<Health>()
-                    && let Some(f) = &h.failure {
-                        return Err(f.clone());
-                    }
+                    && let Some(f) = &h.failure
+                {
+                    return Err(f.clone());
+                }
             }
             Ok(())
         };

@@ -6,12 +6,14 @@ use std::process::Command;
 #[test]
 fn every_bad_scene_gets_a_clear_error_and_a_nonzero_exit() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/bad_inputs");
-    let mut files: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "ron")).collect();
+    let mut files: Vec<_> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "ron")).collect();
     files.sort();
     assert!(files.len() >= 30, "the corpus holds {} files", files.len());
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
-        let expect = text.lines().next().and_then(|l| l.strip_prefix("// expect: ")).unwrap_or_else(|| panic!("{}: no expect line", f.display()));
+        let expect =
+            text.lines().next().and_then(|l| l.strip_prefix("// expect: ")).unwrap_or_else(|| panic!("{}: no expect line", f.display()));
         let out = Command::new(env!("CARGO_BIN_EXE_grist")).arg("check").arg(f).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{}: exit {:?}, stderr {err}", f.display(), out.status.code());

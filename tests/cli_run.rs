@@ -14,7 +14,19 @@ fn short_slice(dir: &std::path::Path) -> std::path::PathBuf {
 
 fn run(scene: &std::path::Path, out: &std::path::Path, cache: &std::path::Path) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_grist"))
-        .args(["run", scene.to_str().unwrap(), "--speeds", "0.63,1.27", "--spinup-revs", "0.25", "--measure-revs", "1", "--quiet", "--threads", "2"])
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--speeds",
+            "0.63,1.27",
+            "--spinup-revs",
+            "0.25",
+            "--measure-revs",
+            "1",
+            "--quiet",
+            "--threads",
+            "2",
+        ])
         .args(["--out", out.to_str().unwrap(), "--cache-dir", cache.to_str().unwrap()])
         .output()
         .unwrap();

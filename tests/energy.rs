@@ -44,7 +44,11 @@ fn frictionless_gas_in_a_closed_box_conserves_energy() {
     for i in 0..3 {
         for j in 0..3 {
             for m in 0..3 {
-                let mut p = ParticleInit::at(DVec3::new(0.01 + 0.015 * i as f64, 0.01 + 0.015 * j as f64, 0.01 + 0.015 * m as f64), 0.004 + 0.001 * (k % 3) as f64 * 0.5, 0);
+                let mut p = ParticleInit::at(
+                    DVec3::new(0.01 + 0.015 * i as f64, 0.01 + 0.015 * j as f64, 0.01 + 0.015 * m as f64),
+                    0.004 + 0.001 * (k % 3) as f64 * 0.5,
+                    0,
+                );
                 p.vel = DVec3::new(rnd(), rnd(), rnd()) * 0.5;
                 sim.spawn_particle(p);
                 k += 1;
@@ -54,7 +58,8 @@ fn frictionless_gas_in_a_closed_box_conserves_energy() {
     sim.prepare().unwrap();
     sim.step().unwrap();
     let ke = |s: &grist::Sim| grist::measurement::kinetic_energy_j(s.world.resource::<ParticleCache>());
-    let free = |s: &grist::Sim| s.world.resource::<PairContacts>().count_real() == 0 && s.world.resource::<WallContacts>().count_real() == 0;
+    let free =
+        |s: &grist::Sim| s.world.resource::<PairContacts>().count_real() == 0 && s.world.resource::<WallContacts>().count_real() == 0;
     assert!(free(&sim), "the gas starts without contacts");
     let e0 = ke(&sim);
     let mut checked = 0;

@@ -42,7 +42,10 @@ fn moment_law_bending_and_twist_match_yade_c5() {
     m.eta_twist = 0.05;
     for (spin, want) in [
         // bending: spin about z, n = x; torque(b2) includes the shear-force lever arm
-        (DVec3::new(0.0, 0.0, 0.2), [(11u64, -4.198500000000001222e-05), (51, -0.0002219250000000001224), (201, -0.0005496999999999910812)]),
+        (
+            DVec3::new(0.0, 0.0, 0.2),
+            [(11u64, -4.198500000000001222e-05), (51, -0.0002219250000000001224), (201, -0.0005496999999999910812)],
+        ),
         // twist: spin about x = n; no shear, the twist moment alone
         (DVec3::new(0.2, 0.0, 0.0), [(11, -2.700000000000001593e-05), (51, -0.0001470000000000001308), (201, -0.0002499999999999898137)]),
     ] {

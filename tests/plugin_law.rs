@@ -97,7 +97,11 @@ fn a_law_defined_in_tests_runs_the_slice_scene_and_settles_at_mg_over_k() {
 
 #[test]
 fn single_sphere_on_a_plane_rests_at_exactly_mg_over_k() {
-    let mut sim = common::sim_with_law::<TestHooke>(TestHookeParams { stiffness_n_per_m: 1.0e4, damping_n_s_per_m: 2.0 }, 1e-5, DVec3::new(0.0, 0.0, -9.81));
+    let mut sim = common::sim_with_law::<TestHooke>(
+        TestHookeParams { stiffness_n_per_m: 1.0e4, damping_n_s_per_m: 2.0 },
+        1e-5,
+        DVec3::new(0.0, 0.0, -9.81),
+    );
     sim.spawn_wall(grist::geometry::WallKind::Drum, grist::geometry::Shape::Plane { point: DVec3::ZERO, normal: DVec3::Z }, 1);
     sim.spawn_particle(grist::core::ParticleInit::at(DVec3::new(0.0, 0.0, 0.005 - 1e-6), 0.005, 0));
     sim.prepare().unwrap();

@@ -113,7 +113,8 @@ fn run(args: RunArgs) -> Result<(), RunError> {
     let mut opts = RunOptions::from_scene(&scene);
     let mix = &scene.file.mixing;
     if args.paper_protocol {
-        opts.speeds_rev_per_s = if mix.all_speeds_rev_per_s.is_empty() { mix.speeds_rev_per_s.clone() } else { mix.all_speeds_rev_per_s.clone() };
+        opts.speeds_rev_per_s =
+            if mix.all_speeds_rev_per_s.is_empty() { mix.speeds_rev_per_s.clone() } else { mix.all_speeds_rev_per_s.clone() };
     }
     if let Some(s) = args.speeds {
         opts.speeds_rev_per_s = s;
@@ -187,7 +188,13 @@ pub fn describe_scene(scene: &Scene) -> String {
     let solid = f.particles.count as f64 * std::f64::consts::PI / 6.0 * mean_d3;
     let mass = solid * pm.density_kg_m3;
     let vol = crate::geometry::drum::drum_volume_m3(&f.drum);
-    s += &format!("particles: {} of {:.1}–{:.1} mm, expected bed mass {mass:.3} kg, solid volume {:.3} dm³\n", f.particles.count, d0 * 1e3, d1 * 1e3, solid * 1e3);
+    s += &format!(
+        "particles: {} of {:.1}–{:.1} mm, expected bed mass {mass:.3} kg, solid volume {:.3} dm³\n",
+        f.particles.count,
+        d0 * 1e3,
+        d1 * 1e3,
+        solid * 1e3
+    );
     s += &format!(
         "drum volume {:.2} dm³; expected fill at packing 0.6: {:.1}% (bulk {:.2} dm³)\n",
         vol * 1e3,
@@ -198,7 +205,11 @@ pub fn describe_scene(scene: &Scene) -> String {
     let adhesion = pm.normal_cohesion_pa * r * r;
     let weight = sphere_mass(r, pm.density_kg_m3) * glam::DVec3::from_array(f.gravity_m_s2).length();
     if adhesion > 0.0 {
-        s += &format!("bond strength C·r² at r = {:.2} mm: {adhesion:.4} N = {:.0} × particle weight\n", r * 1e3, adhesion / weight.max(1e-300));
+        s += &format!(
+            "bond strength C·r² at r = {:.2} mm: {adhesion:.4} N = {:.0} × particle weight\n",
+            r * 1e3,
+            adhesion / weight.max(1e-300)
+        );
     }
     if let Some(a) = &f.agitator {
         let gap = f.drum.trough_radius_m - a.blade_outer_radius_m;
@@ -249,13 +260,23 @@ fn bench(args: BenchArgs) -> Result<(), RunError> {
     println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
     for (k, &t) in args.threads.iter().enumerate() {
         let rate = n as f64 * args.steps as f64 / best[k];
-        println!("threads {t}: {:.3} s, {:.3} M particle-steps/s, {:.1} µs/step, speed-up {:.2}", best[k], rate / 1e6, best[k] / args.steps as f64 * 1e6, best[0] / best[k]);
+        println!(
+            "threads {t}: {:.3} s, {:.3} M particle-steps/s, {:.1} µs/step, speed-up {:.2}",
+            best[k],
+            rate / 1e6,
+            best[k] / args.steps as f64 * 1e6,
+            best[0] / best[k]
+        );
         csv += &format!("{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate);
     }
     if let Some(path) = &args.csv {
         use std::io::Write;
         let new = !path.exists();
-        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
         if new {
             let _ = writeln!(f, "scene,particles,threads,steps,seconds,particle_steps_per_s");
         }

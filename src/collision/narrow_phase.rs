@@ -28,12 +28,17 @@ pub fn remap_pair_contacts(
     let Some(remap) = &list.remap else { return };
     let old_real = pc.touch.iter().filter(|t| t.is_real()).count();
     let touch: Vec<Touch> = remap.iter().map(|&o| if o == NO_SLOT { Touch::None } else { pc.touch[o as usize] }).collect();
-    let contact: Vec<ContactPoint> = remap.iter().map(|&o| if o == NO_SLOT { ContactPoint::default() } else { pc.contact[o as usize] }).collect();
+    let contact: Vec<ContactPoint> =
+        remap.iter().map(|&o| if o == NO_SLOT { ContactPoint::default() } else { pc.contact[o as usize] }).collect();
     let new_real = touch.iter().filter(|t| t.is_real()).count();
     pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {
         // Cannot happen while the skin exceeds every real contact's gap; if it does, the run is wrong.
-        health.fail(format!("{} real contacts fell out of the Verlet list (skin {} m too small for the bonds' stretch)", old_real - new_real, list.skin_m));
+        health.fail(format!(
+            "{} real contacts fell out of the Verlet list (skin {} m too small for the bonds' stretch)",
+            old_real - new_real,
+            list.skin_m
+        ));
     }
     pc.touch = touch;
     pc.contact = contact;

@@ -79,7 +79,10 @@ pub fn stiffness(pair: &PairInfo, g: &ContactGeom) -> Stiffness {
 #[inline]
 pub fn adhesions(pair: &PairInfo, g: &ContactGeom) -> (f64, f64) {
     let r = g.ref_radius1_m.min(g.ref_radius2_m);
-    (pair.mat1.normal_cohesion_pa.min(pair.mat2.normal_cohesion_pa) * r * r, pair.mat1.shear_cohesion_pa.min(pair.mat2.shear_cohesion_pa) * r * r)
+    (
+        pair.mat1.normal_cohesion_pa.min(pair.mat2.normal_cohesion_pa) * r * r,
+        pair.mat1.shear_cohesion_pa.min(pair.mat2.shear_cohesion_pa) * r * r,
+    )
 }
 
 /// Harmonic mean rule of Yade's αr and αtw (0 if either is 0).

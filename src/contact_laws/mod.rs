@@ -24,7 +24,9 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
-use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT};
+use crate::collision::{
+    ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT,
+};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};

@@ -141,7 +141,12 @@ mod tests {
 
     #[test]
     fn step_rotation_equals_axis_angle_to_round_off() {
-        for &(w, dt) in &[(DVec3::new(0.3, -2.0, 5.0), 3.58e-5), (DVec3::new(0.0, 0.0, 1e-6), 1e-5), (DVec3::new(40.0, 1.0, 0.0), 1e-3), (DVec3::new(0.0, 900.0, 0.0), 1e-3)] {
+        for &(w, dt) in &[
+            (DVec3::new(0.3, -2.0, 5.0), 3.58e-5),
+            (DVec3::new(0.0, 0.0, 1e-6), 1e-5),
+            (DVec3::new(40.0, 1.0, 0.0), 1e-3),
+            (DVec3::new(0.0, 900.0, 0.0), 1e-3),
+        ] {
             let wn = w.length();
             let a = step_rotation(w, wn, dt);
             let b = DQuat::from_axis_angle(w / wn, wn * dt);

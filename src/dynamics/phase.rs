@@ -46,7 +46,12 @@ impl StepControl {
 }
 
 /// Phase-control system (set `Phase`).
-pub fn apply_phase(mut phase: ResMut<Phase>, mut ctl: ResMut<StepControl>, mut agitators: Query<&mut Agitator>, mut health: ResMut<Health>) {
+pub fn apply_phase(
+    mut phase: ResMut<Phase>,
+    mut ctl: ResMut<StepControl>,
+    mut agitators: Query<&mut Agitator>,
+    mut health: ResMut<Health>,
+) {
     health.step = ctl.step;
     health.time_s = ctl.time_s;
     let omega = match *phase {

@@ -95,8 +95,8 @@ impl Shape {
     pub fn axial_radial_bounds(&self) -> ([f64; 2], [f64; 2]) {
         match *self {
             Shape::Plate { center, e1, half1_m, e2, half2_m } => {
-                let corners = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
-                    .map(|(a, b)| center + e1 * (a * half1_m) + e2 * (b * half2_m));
+                let corners =
+                    [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].map(|(a, b)| center + e1 * (a * half1_m) + e2 * (b * half2_m));
                 let xs = corners.map(|c| c.x);
                 let rhos = corners.map(|c| (c.y * c.y + c.z * c.z).sqrt());
                 let xmin = xs.iter().cloned().fold(f64::INFINITY, f64::min);

@@ -41,14 +41,7 @@ pub struct Health {
 
 impl Default for Health {
     fn default() -> Self {
-        Self {
-            max_overlap_ratio: 0.1,
-            max_kinetic_energy_j: f64::INFINITY,
-            worst_overlap_ratio: 0.0,
-            failure: None,
-            step: 0,
-            time_s: 0.0,
-        }
+        Self { max_overlap_ratio: 0.1, max_kinetic_energy_j: f64::INFINITY, worst_overlap_ratio: 0.0, failure: None, step: 0, time_s: 0.0 }
     }
 }
 

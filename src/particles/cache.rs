@@ -89,7 +89,8 @@ pub fn gather_particles(
         cache.resize(n);
     }
     let c = &mut *cache;
-    let write = |c: &mut ParticleCache, (e, idx, r, m, i, mat, kin): (Entity, &ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
+    let write = |c: &mut ParticleCache,
+                 (e, idx, r, m, i, mat, kin): (Entity, &ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
         let k = idx.0 as usize;
         c.entity[k] = e;
         c.radius[k] = r.0;
@@ -114,15 +115,8 @@ pub fn gather_particles(
 }
 
 /// The components [`scatter_particles`] writes.
-pub type ScatterQuery<'a> = (
-    &'a ParticleIndex,
-    &'a mut Position,
-    &'a mut Velocity,
-    &'a mut AngularVelocity,
-    &'a mut Orientation,
-    &'a mut Force,
-    &'a mut Torque,
-);
+pub type ScatterQuery<'a> =
+    (&'a ParticleIndex, &'a mut Position, &'a mut Velocity, &'a mut AngularVelocity, &'a mut Orientation, &'a mut Force, &'a mut Torque);
 
 /// Write the integrated state back to the components (set `Scatter`).
 pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {

@@ -6,16 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// Marks a spherical particle. Requires the whole state, so a bare `Particle` spawn is complete.
 #[derive(Component, Clone, Copy, Debug, Default)]
-#[require(
-    ParticleIndex,
-    Position,
-    Velocity,
-    AngularVelocity,
-    Orientation,
-    Force,
-    Torque,
-    MaterialId
-)]
+#[require(ParticleIndex, Position, Velocity, AngularVelocity, Orientation, Force, Torque, MaterialId)]
 pub struct Particle;
 
 /// Dense index of the particle in [`crate::particles::ParticleCache`] (0..n, assigned at spawn).

@@ -24,8 +24,11 @@ pub fn build_empty(scene: &Scene, registry: &LawRegistry) -> Result<Sim, SceneEr
         materials: materials.list.clone(),
     });
     let make = registry.get(&f.contact_law.name).ok_or_else(|| {
-        SceneError::field("contact_law.name", format!("unknown contact law {:?}; known: {}", f.contact_law.name, registry.names().join(", ")))
-            .in_file(&scene.path)
+        SceneError::field(
+            "contact_law.name",
+            format!("unknown contact law {:?}; known: {}", f.contact_law.name, registry.names().join(", ")),
+        )
+        .in_file(&scene.path)
     })?;
     let law = make(&f.contact_law.params, &materials).map_err(|e| SceneError::field("contact_law.params", e).in_file(&scene.path))?;
     sim.add_plugin(law.as_ref());

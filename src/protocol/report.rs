@@ -171,7 +171,9 @@ impl RunReport {
     /// Write `power.csv` and `report.json` into `dir`.
     pub fn write(&self, dir: &Path) -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        let mut csv = String::from("rev_per_s,power_w,power_std_w,torque_nm,paper_style_power_w,measured_power_w,paper_simulated_power_w,rel_error_vs_measured\n");
+        let mut csv = String::from(
+            "rev_per_s,power_w,power_std_w,torque_nm,paper_style_power_w,measured_power_w,paper_simulated_power_w,rel_error_vs_measured\n",
+        );
         for r in &self.speeds {
             let o = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_default();
             csv += &format!(

@@ -132,7 +132,9 @@ fn progress_bar(show: bool, len: u64, what: &str) -> ProgressBar {
     }
     let pb = ProgressBar::new(len);
     pb.set_style(
-        ProgressStyle::with_template("{msg:>24} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}").expect("valid template").progress_chars("=> "),
+        ProgressStyle::with_template("{msg:>24} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
     );
     pb.set_message(what.to_string());
     pb
@@ -157,18 +159,20 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
     sim.set_threads(opts.threads).map_err(RunError::Other)?;
     let cached = opts.cache_dir.as_ref().map(|d| (d.join(format!("bed-{key:016x}.bin")), d.join(format!("bed-{key:016x}.json"))));
     if let Some((bin, json)) = &cached
-        && bin.exists() && json.exists() {
-            match load_cached(bin, json, key) {
-                Ok((snap, mut stats)) => {
-                    snap.restore(&mut sim).map_err(RunError::Other)?;
-                    stats.from_cache = true;
-                    stats.wall_time_s = 0.0;
-                    tracing::info!(file = %bin.display(), "deposited bed loaded from cache");
-                    return Ok((sim, snap, stats));
-                }
-                Err(e) => tracing::warn!("ignoring cached bed: {e}"),
+        && bin.exists()
+        && json.exists()
+    {
+        match load_cached(bin, json, key) {
+            Ok((snap, mut stats)) => {
+                snap.restore(&mut sim).map_err(RunError::Other)?;
+                stats.from_cache = true;
+                stats.wall_time_s = 0.0;
+                tracing::info!(file = %bin.display(), "deposited bed loaded from cache");
+                return Ok((sim, snap, stats));
             }
+            Err(e) => tracing::warn!("ignoring cached bed: {e}"),
         }
+    }
     let started = Instant::now();
     let dep = &scene.file.deposition;
     let dt = scene.dt_s();
@@ -221,9 +225,10 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
     };
     let snap = Snapshot::capture(&mut sim, key);
     if let Some((bin, json)) = &cached
-        && let Err(e) = snap.save(bin).and_then(|_| save_stats(json, &stats)) {
-            tracing::warn!("could not cache the deposited bed: {e}");
-        }
+        && let Err(e) = snap.save(bin).and_then(|_| save_stats(json, &stats))
+    {
+        tracing::warn!("could not cache the deposited bed: {e}");
+    }
     Ok((sim, snap, stats))
 }
 
@@ -284,7 +289,11 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
         h.failure = None;
     }
     sim.world.resource_mut::<BedDiagnostics>().every_steps = 1000;
-    sim.world.insert_resource(Phase::Mix { omega_rad_per_s: omega, damping: mix.damping, bond_new_contacts: scene.file.cohesion.bond_new_contacts });
+    sim.world.insert_resource(Phase::Mix {
+        omega_rad_per_s: omega,
+        damping: mix.damping,
+        bond_new_contacts: scene.file.cohesion.bond_new_contacts,
+    });
     sim.world.resource_mut::<PowerLog>().recording = false;
     let started = Instant::now();
     let pb = progress_bar(opts.progress, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));

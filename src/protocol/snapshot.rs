@@ -107,7 +107,11 @@ impl Snapshot {
             return Err(format!("snapshot holds {} particles, the scene has {n}", self.particles.len()));
         }
         if self.wall_ids.len() != n * crate::collision::WALL_SLOTS {
-            return Err(format!("snapshot has {} wall slots, this grist uses {} per particle", self.wall_ids.len(), crate::collision::WALL_SLOTS));
+            return Err(format!(
+                "snapshot has {} wall slots, this grist uses {} per particle",
+                self.wall_ids.len(),
+                crate::collision::WALL_SLOTS
+            ));
         }
         for (i, mut x, mut v, mut w, mut o) in q.iter_mut(&mut sim.world) {
             let s = &self.particles[i.0 as usize];
@@ -125,7 +129,8 @@ impl Snapshot {
         {
             let mut pc = sim.world.resource_mut::<PairContacts>();
             pc.touch = self.pair_touch.iter().map(|&b| touch_from(b)).collect();
-            pc.contact = self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
+            pc.contact =
+                self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
             let m = self.pairs.len();
             // No stale forces: slots without a contact must hold zeros (PairContacts::out).
             pc.out.clear();
@@ -135,7 +140,8 @@ impl Snapshot {
             let mut wc = sim.world.resource_mut::<WallContacts>();
             wc.wall = self.wall_ids.clone();
             wc.touch = self.wall_touch.iter().map(|&b| touch_from(b)).collect();
-            wc.contact = self.wall_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
+            wc.contact =
+                self.wall_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
             wc.resize(n);
         }
         (law.load_history)(&mut sim.world, &self.history)?;
@@ -160,7 +166,8 @@ impl Snapshot {
     /// Read a snapshot and check its format and key.
     pub fn load(path: &std::path::Path, expected_key: u64) -> Result<Snapshot, String> {
         let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let s: Snapshot = postcard::from_bytes(&bytes).map_err(|e| format!("{} is not a grist snapshot or is corrupt: {e}", path.display()))?;
+        let s: Snapshot =
+            postcard::from_bytes(&bytes).map_err(|e| format!("{} is not a grist snapshot or is corrupt: {e}", path.display()))?;
         if s.format != SNAPSHOT_FORMAT {
             return Err(format!("{}: snapshot format {} but this grist writes format {SNAPSHOT_FORMAT}", path.display(), s.format));
         }

@@ -35,11 +35,7 @@ impl fmt::Display for SceneError {
         if let Some((line, col)) = self.position {
             write!(f, ":{line}:{col}")?;
         }
-        if self.field.is_empty() {
-            write!(f, ": {}", self.message)
-        } else {
-            write!(f, ": {}: {}", self.field, self.message)
-        }
+        if self.field.is_empty() { write!(f, ": {}", self.message) } else { write!(f, ": {}: {}", self.field, self.message) }
     }
 }
 
@@ -71,8 +67,6 @@ impl Problems {
 
     /// `value` must be finite and within [lo, hi].
     pub fn within(&mut self, field: &str, value: f64, lo: f64, hi: f64) {
-        self.require(value.is_finite() && value >= lo && value <= hi, field, || {
-            format!("must be within [{lo}, {hi}], got {value}")
-        });
+        self.require(value.is_finite() && value >= lo && value <= hi, field, || format!("must be within [{lo}, {hi}], got {value}"));
     }
 }

@@ -102,7 +102,9 @@ impl Scene {
         for (k, m) in f.materials.iter().enumerate() {
             let at = |field: &str| format!("materials[{k}].{field}");
             p.require(!m.name.is_empty(), &at("name"), || "must not be empty".into());
-            p.require(f.materials.iter().filter(|o| o.name == m.name).count() == 1, &at("name"), || format!("duplicate material name {:?}", m.name));
+            p.require(f.materials.iter().filter(|o| o.name == m.name).count() == 1, &at("name"), || {
+                format!("duplicate material name {:?}", m.name)
+            });
             p.positive(&at("density_kg_m3"), m.density_kg_m3);
             p.positive(&at("young_modulus_pa"), m.young_modulus_pa);
             p.within(&at("stiffness_ratio"), m.stiffness_ratio, 0.0, 10.0);
@@ -128,7 +130,9 @@ impl Scene {
         p.positive("drum.cover_height_m", d.cover_height_m);
         p.require(known(&d.material), "drum.material", || format!("unknown material {:?}; known: {}", d.material, names()));
         if let Some(m) = f.materials.iter().find(|m| m.name == d.material) {
-            p.require(!m.cohesive, "drum.material", || format!("wall material {:?} must not be cohesive (it would glue particles to the walls, PHYSICS.md §4)", m.name));
+            p.require(!m.cohesive, "drum.material", || {
+                format!("wall material {:?} must not be cohesive (it would glue particles to the walls, PHYSICS.md §4)", m.name)
+            });
         }
 
         if let Some(a) = &f.agitator {
@@ -137,19 +141,18 @@ impl Scene {
             p.require(a.blades_per_station >= 1, "agitator.blades_per_station", || "must be at least 1".into());
             p.require(a.first_blade_angle_deg.is_finite(), "agitator.first_blade_angle_deg", || "must be finite".into());
             p.require(a.station_angle_step_deg.is_finite(), "agitator.station_angle_step_deg", || "must be finite".into());
-            p.require(
-                a.blade_inner_radius_m > a.shaft_radius_m,
-                "agitator.blade_inner_radius_m",
-                || format!("must exceed the shaft radius {} m, got {}", a.shaft_radius_m, a.blade_inner_radius_m),
-            );
-            p.require(
-                a.blade_outer_radius_m > a.blade_inner_radius_m,
-                "agitator.blade_outer_radius_m",
-                || format!("must exceed blade_inner_radius_m {} m, got {}", a.blade_inner_radius_m, a.blade_outer_radius_m),
-            );
+            p.require(a.blade_inner_radius_m > a.shaft_radius_m, "agitator.blade_inner_radius_m", || {
+                format!("must exceed the shaft radius {} m, got {}", a.shaft_radius_m, a.blade_inner_radius_m)
+            });
+            p.require(a.blade_outer_radius_m > a.blade_inner_radius_m, "agitator.blade_outer_radius_m", || {
+                format!("must exceed blade_inner_radius_m {} m, got {}", a.blade_inner_radius_m, a.blade_outer_radius_m)
+            });
             let reach = d.trough_radius_m.min(d.cover_height_m);
             p.require(a.blade_outer_radius_m < reach, "agitator.blade_outer_radius_m", || {
-                format!("blades would cut the drum: tip radius {} m must be below min(trough radius, cover height) = {reach} m", a.blade_outer_radius_m)
+                format!(
+                    "blades would cut the drum: tip radius {} m must be below min(trough radius, cover height) = {reach} m",
+                    a.blade_outer_radius_m
+                )
             });
             p.positive("agitator.blade_width_m", a.blade_width_m);
             p.positive("agitator.arm_width_m", a.arm_width_m);
@@ -159,7 +162,10 @@ impl Scene {
             let half_axial = 0.5 * a.blade_width_m * a.blade_tilt_deg.to_radians().cos().abs();
             let spacing = d.length_m / a.stations.max(1) as f64;
             p.require(2.0 * half_axial <= spacing, "agitator.blade_width_m", || {
-                format!("blades of neighbouring stations overlap: axial extent {:.4} m exceeds the station spacing {spacing:.4} m", 2.0 * half_axial)
+                format!(
+                    "blades of neighbouring stations overlap: axial extent {:.4} m exceeds the station spacing {spacing:.4} m",
+                    2.0 * half_axial
+                )
             });
             p.require(known(&a.material), "agitator.material", || format!("unknown material {:?}; known: {}", a.material, names()));
             if let Some(m) = f.materials.iter().find(|m| m.name == a.material) {
@@ -184,7 +190,10 @@ impl Scene {
             let solid = s.count as f64 * std::f64::consts::PI / 6.0 * s.diameter_max_m.powi(3);
             let vol = drum_volume_m3(d);
             p.require(solid < 0.5 * vol, "particles.count", || {
-                format!("{} particles of up to {} m ({solid:.4e} m³ solid) cannot fit loosely in the drum ({vol:.4e} m³)", s.count, s.diameter_max_m)
+                format!(
+                    "{} particles of up to {} m ({solid:.4e} m³ solid) cannot fit loosely in the drum ({vol:.4e} m³)",
+                    s.count, s.diameter_max_m
+                )
             });
         }
 
@@ -219,7 +228,9 @@ impl Scene {
         p.positive("neighbor.skin_factor", f.neighbor.skin_factor);
 
         let dep = &f.deposition;
-        p.require(dep.damping.is_finite() && (0.0..1.0).contains(&dep.damping), "deposition.damping", || format!("must be within [0, 1), got {}", dep.damping));
+        p.require(dep.damping.is_finite() && (0.0..1.0).contains(&dep.damping), "deposition.damping", || {
+            format!("must be within [0, 1), got {}", dep.damping)
+        });
         p.positive("deposition.unbalanced_force_target", dep.unbalanced_force_target);
         p.positive("deposition.max_time_s", dep.max_time_s);
         p.require(dep.check_every_steps >= 1, "deposition.check_every_steps", || "must be at least 1".into());
@@ -228,7 +239,9 @@ impl Scene {
         p.require(!mix.speeds_rev_per_s.is_empty(), "mixing.speeds_rev_per_s", || "must list at least one speed".into());
         check_speeds(&mut p, "mixing.speeds_rev_per_s", &mix.speeds_rev_per_s);
         check_speeds(&mut p, "mixing.all_speeds_rev_per_s", &mix.all_speeds_rev_per_s);
-        p.require(mix.damping.is_finite() && (0.0..1.0).contains(&mix.damping), "mixing.damping", || format!("must be within [0, 1), got {}", mix.damping));
+        p.require(mix.damping.is_finite() && (0.0..1.0).contains(&mix.damping), "mixing.damping", || {
+            format!("must be within [0, 1), got {}", mix.damping)
+        });
         p.non_negative("mixing.spinup_revs", mix.spinup_revs);
         p.positive("mixing.measure_revs", mix.measure_revs);
         p.positive("mixing.window_s", mix.window_s);

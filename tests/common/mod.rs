@@ -4,11 +4,11 @@
 use std::collections::HashMap;
 
 use glam::DVec3;
+use grist::Sim;
 use grist::contact_laws::coh_frict::{CohFrict, CohFrictParams};
 use grist::contact_laws::{ContactLaw, ContactLawPlugin};
 use grist::core::CoreConfig;
 use grist::materials::Material;
-use grist::Sim;
 
 /// A Yade reference output: `key=value` lines, `#` comments (tests/reference/yade/*.out).
 pub struct Reference {
