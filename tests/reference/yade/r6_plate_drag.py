@@ -3,6 +3,10 @@
 # ---- common setup (identical in every r*.py) ----
 from yade import *
 from math import radians, pi, sqrt
+import os
+# ENGINE_FIRST=1: RotationEngine before the InteractionLoop (grist's order: kinematics, then contacts) -> r6b keys.
+ENGINE_FIRST = os.environ.get('ENGINE_FIRST') == '1'
+PFX = 'r6b' if ENGINE_FIRST else 'r6'
 def P(k, v): print('%s=%.17g' % (k, v))
 def PV(k, v):
     for c, x in zip('xyz', v): P(k + '.' + c, x)
@@ -21,11 +25,11 @@ def setup(gravity=(0, 0, 0), damping=0, kinematic=[]):
         isCohesive=False))
     ip2 = Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(label='ip2')
     O.engines = ([ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
+        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()])] + (list(kinematic) if ENGINE_FIRST else []) + [
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()],
             [ip2, Ip2_FrictMat_FrictMat_FrictPhys()],
             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(), Law2_ScGeom_FrictPhys_CundallStrack()])]
-        + list(kinematic) + [NewtonIntegrator(damping=damping, gravity=gravity)])
+        + ([] if ENGINE_FIRST else list(kinematic)) + [NewtonIntegrator(damping=damping, gravity=gravity)])
     return pm, wm, ip2
 r = 0.005
 # ---- scenario ----
@@ -39,16 +43,16 @@ plate = [F1, F2]
 SPOS = (0.012, -0.004999, 0.062)
 S = O.bodies.append(utils.sphere(SPOS, r, material=pm))
 axis = Vector3(1, 0, 0); a0 = Vector3(0, 0, 0)
-print('# r6: plate of two steel facets (fixed) in y=0, x in [-0.025,0.025], z in [0.05,0.10], driven by')
-print('# RotationEngine(axis +x, 3 rad/s, rotateAroundZero, zeroPoint 0) placed after InteractionLoop. No gravity, dt=1e-5.')
+print('# ' + PFX + ': plate of two steel facets (fixed) in y=0, x in [-0.025,0.025], z in [0.05,0.10], driven by')
+print('# RotationEngine(axis +x, 3 rad/s, rotateAroundZero, zeroPoint 0) placed ' + ('BEFORE InteractionLoop (so step 1 already sees the plate velocity)' if ENGINE_FIRST else 'after InteractionLoop') + '. No gravity, dt=1e-5.')
 print('# Dynamic particle sphere at (0.012,-0.004999,0.062) (overlap 1e-6 with the face; in-plane point lies in facet 0')
 print('# (lower-right triangle), 17.7 mm from the diagonal, so only facet 0 can touch).')
 print('# torque_x = sum over real facet interactions of axis.((contactPoint-0) x -(normalForce+shearForce)) (torque on plate)')
 print('# plateF = sum of -(normalForce+shearForce) over real facet interactions; plateF_forces = O.forces.f(F1)+O.forces.f(F2)')
 print('# sumTorques = utils.sumTorques(plate, axis, 0) (uses O.forces; correct here since wall contacts are CohFrictPhys).')
 print('# Values are after O.step() with O.iter=N. Dense output every step for N=1..60 (the contact lasts N=1..23), then every 100.')
-P('r6.facet0.id', F1); P('r6.facet1.id', F2); P('r6.sphere.id', S)
-PV('r6.facet0.pos0', O.bodies[F1].state.pos); PV('r6.facet1.pos0', O.bodies[F2].state.pos)
+P(PFX + '.facet0.id', F1); P(PFX + '.facet1.id', F2); P(PFX + '.sphere.id', S)
+PV(PFX + '.facet0.pos0', O.bodies[F1].state.pos); PV(PFX + '.facet1.pos0', O.bodies[F2].state.pos)
 def sample(k):
     st = O.bodies[S].state
     PV(k + '.pos', st.pos); PV(k + '.vel', st.vel); PV(k + '.angVel', st.angVel)
@@ -74,7 +78,7 @@ for n in range(1, 3001):
     O.step()
     dense = n <= 60
     if dense or n % 100 == 0:
-        T, nreal, nfac = sample('r6.step%d' % O.iter)
+        T, nreal, nfac = sample(PFX + '.step%d' % O.iter)
     else:
         T = 0.0; nfac = [0, 0]
         for I in O.interactions:
@@ -85,7 +89,7 @@ for n in range(1, 3001):
         lastIter = O.iter
     if nfac[0] > 0 and nfac[1] > 0: both += 1
     if abs(T) > abs(maxT): maxT = T; maxTiter = O.iter
-P('r6.contact.first_iter', firstIter); P('r6.contact.last_iter', lastIter)
-P('r6.contact.steps_with_both_facets', both)
-P('r6.max_abs_torque_x.value', maxT); P('r6.max_abs_torque_x.iter', maxTiter)
-PV('r6.final.facet0.pos', O.bodies[F1].state.pos)
+P(PFX + '.contact.first_iter', firstIter); P(PFX + '.contact.last_iter', lastIter)
+P(PFX + '.contact.steps_with_both_facets', both)
+P(PFX + '.max_abs_torque_x.value', maxT); P(PFX + '.max_abs_torque_x.iter', maxTiter)
+PV(PFX + '.final.facet0.pos', O.bodies[F1].state.pos)
