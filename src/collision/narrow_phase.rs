@@ -108,8 +108,11 @@ pub fn detect_wall_contacts(
                 if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
                     continue;
                 }
+                if ids.contains(&id) {
+                    continue;
+                }
                 let near = w.shape.nearest(x);
-                if near.gap_m >= r || ids.contains(&id) {
+                if near.gap_m >= r {
                     continue;
                 }
                 let Some(k) = ids.iter().position(|&s| s == NO_WALL) else {

@@ -78,11 +78,10 @@ pub fn integrate_leapfrog(
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
     let c = &mut *cache;
     let (list, pc, wc) = (&*list, &*pc, &*wc);
-    // Positions are read for lever arms while they are updated, so integrate into fresh arrays.
-    let old_pos = std::mem::take(&mut c.pos);
-    let mut new_pos = vec![DVec3::ZERO; old_pos.len()];
-    let pos = &old_pos;
-    let bad = (&mut new_pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
+    // Positions are read for lever arms while they are updated, so integrate into the scratch array.
+    c.pos_next.resize(c.pos.len(), DVec3::ZERO);
+    let pos = &c.pos;
+    let bad = (&mut c.pos_next, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
         .into_par_iter()
         .enumerate()
         .with_min_len(256)
@@ -126,7 +125,7 @@ pub fn integrate_leapfrog(
             if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
         })
         .min();
-    c.pos = new_pos;
+    std::mem::swap(&mut c.pos, &mut c.pos_next);
     if let Some(p) = bad {
         health.fail(format!(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",

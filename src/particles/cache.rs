@@ -34,6 +34,8 @@ pub struct ParticleCache {
     pub force: Vec<DVec3>,
     /// Reduced contact torque of this step \[N·m\].
     pub torque: Vec<DVec3>,
+    /// Scratch for the integrator's new positions (swapped with `pos`; kept to avoid an allocation per step).
+    pub pos_next: Vec<DVec3>,
 }
 
 impl ParticleCache {
