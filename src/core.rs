@@ -188,18 +188,15 @@ impl Sim {
             if part.id as usize != k {
                 return Err(format!("wall ids are not dense: part {} at position {k}", part.id));
             }
-            let (x_range, rho) = if part.kind.is_agitator() {
-                shape.axial_radial_bounds()
-            } else {
-                ([f64::NEG_INFINITY, f64::INFINITY], [0.0, f64::INFINITY])
-            };
+            let (x_range, rho_max) =
+                if part.kind.is_agitator() { shape.axial_radial_bounds() } else { ([f64::NEG_INFINITY, f64::INFINITY], f64::INFINITY) };
             walls.list.push(WallEntry {
                 shape: *shape,
                 material: *mat,
                 kind: part.kind,
                 omega_rad_per_s: 0.0,
                 x_range_m: x_range,
-                rho_max_m: rho[1],
+                rho_max_m: rho_max,
                 face_normal: DVec3::ZERO,
             });
         }

@@ -90,24 +90,21 @@ impl Shape {
         }
     }
 
-    /// Bounds of the shape in axial coordinate x and radial distance ρ from the x axis, both invariant
-    /// under rotation about the axis. Used to skip agitator parts far from a particle.
-    pub fn axial_radial_bounds(&self) -> ([f64; 2], [f64; 2]) {
+    /// Axial extent \[x_min, x_max\] and largest distance ρ_max from the x axis, both invariant under rotation
+    /// about the axis. Used to skip agitator parts far from a particle. Unbounded shapes give infinities.
+    pub fn axial_radial_bounds(&self) -> ([f64; 2], f64) {
         match *self {
             Shape::Plate { center, e1, half1_m, e2, half2_m } => {
+                // Extremes of x and of ρ (convex in the plate's coordinates) are at corners.
                 let corners =
                     [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].map(|(a, b)| center + e1 * (a * half1_m) + e2 * (b * half2_m));
-                let xs = corners.map(|c| c.x);
-                let rhos = corners.map(|c| (c.y * c.y + c.z * c.z).sqrt());
-                let xmin = xs.iter().cloned().fold(f64::INFINITY, f64::min);
-                let xmax = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                let rmax = rhos.iter().cloned().fold(0.0, f64::max);
-                // ρ can be small anywhere inside the plate; 0 is the safe lower bound.
-                let rmin = 0.0;
-                ([xmin, xmax], [rmin, rmax])
+                let xmin = corners.iter().map(|c| c.x).fold(f64::INFINITY, f64::min);
+                let xmax = corners.iter().map(|c| c.x).fold(f64::NEG_INFINITY, f64::max);
+                let rmax = corners.iter().map(|c| (c.y * c.y + c.z * c.z).sqrt()).fold(0.0, f64::max);
+                ([xmin, xmax], rmax)
             }
-            Shape::Shaft { radius_m } => ([f64::NEG_INFINITY, f64::INFINITY], [0.0, radius_m]),
-            _ => ([f64::NEG_INFINITY, f64::INFINITY], [0.0, f64::INFINITY]),
+            Shape::Shaft { radius_m } => ([f64::NEG_INFINITY, f64::INFINITY], radius_m),
+            _ => ([f64::NEG_INFINITY, f64::INFINITY], f64::INFINITY),
         }
     }
 }
