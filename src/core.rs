@@ -52,7 +52,7 @@ impl SimPlugin for CorePlugin {
     fn build(&self, sim: &mut Sim) {
         let c = &self.0;
         let w = &mut sim.world;
-        w.insert_resource(Materials { list: c.materials.clone() });
+        w.insert_resource(Materials::new(c.materials.clone()));
         w.insert_resource(StepControl::new(c.dt_s, c.gravity_m_s2));
         w.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: false });
         w.insert_resource(ParticleCache::default());

@@ -2,6 +2,7 @@
 //!
 //! Particles, drum walls and agitator parts are entities; one step is an ordered schedule of system sets
 //! (see [`schedule`]); contact laws are plugins ([`contact_laws`]); scenes are RON files ([`scene`]);
+//! optional physical effects the discrepancy workflow can add are plugins too ([`effects`]);
 //! the run protocol of the founding paper (deposition, cohesion activation, mixing at each speed) is in
 //! [`protocol`].
 
@@ -10,7 +11,9 @@ pub mod cli;
 pub mod collision;
 pub mod contact_laws;
 pub mod core;
+pub mod discovery;
 pub mod dynamics;
+pub mod effects;
 pub mod geometry;
 pub mod materials;
 pub mod measurement;

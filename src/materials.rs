@@ -72,12 +72,51 @@ impl Material {
 }
 
 /// All materials of a scene; `MaterialId(k)` indexes `list[k]`.
+///
+/// Besides the list it holds the contact friction of every material pair, tan φ_ab, by Yade's rule
+/// tan(min(φ_a, φ_b)) unless overridden (like Yade's `MatchMaker`). Laws read the pair value through
+/// [`crate::contact_laws::PairInfo::tan_friction`], so an effect such as `wall_friction` can set the
+/// particle–steel friction without knowing the law.
 #[derive(Resource, Clone, Debug, Default)]
 pub struct Materials {
+    /// The materials; change one with [`Materials::set`] so the pair table follows.
     pub list: Vec<Material>,
+    /// tan φ of pair (a, b) at `a * list.len() + b`; symmetric.
+    pair_tan_friction: Vec<f64>,
 }
 
 impl Materials {
+    /// A material table with the default pair friction rule.
+    pub fn new(list: Vec<Material>) -> Self {
+        let n = list.len();
+        let mut pair_tan_friction = vec![0.0; n * n];
+        for a in 0..n {
+            for b in 0..n {
+                pair_tan_friction[a * n + b] = list[a].tan_friction.min(list[b].tan_friction);
+            }
+        }
+        Self { list, pair_tan_friction }
+    }
+
+    /// Contact friction coefficient tan φ of materials `a` and `b`.
+    #[inline]
+    pub fn tan_friction(&self, a: u16, b: u16) -> f64 {
+        self.pair_tan_friction[a as usize * self.list.len() + b as usize]
+    }
+
+    /// Replace material `k`; its pair friction goes back to the default rule.
+    pub fn set(&mut self, k: u16, material: Material) {
+        self.list[k as usize] = material;
+        *self = Self::new(std::mem::take(&mut self.list));
+    }
+
+    /// Override the friction coefficient of pair (a, b) (both orders).
+    pub fn set_pair_friction(&mut self, a: u16, b: u16, tan_phi: f64) {
+        let n = self.list.len();
+        self.pair_tan_friction[a as usize * n + b as usize] = tan_phi;
+        self.pair_tan_friction[b as usize * n + a as usize] = tan_phi;
+    }
+
     /// Index of the material called `name`.
     pub fn id(&self, name: &str) -> Option<u16> {
         self.list.iter().position(|m| m.name == name).map(|k| k as u16)

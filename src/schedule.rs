@@ -11,9 +11,11 @@
 //! 5. [`StepSystems::NarrowPhase`]: exact sphere–sphere and sphere–wall geometry (Yade's ScGeom).
 //! 6. [`StepSystems::Bonds`]: cohesive bond creation (activation, new contacts).
 //! 7. [`StepSystems::Forces`]: the contact law: forces, moments, bond breakage, contact loss.
-//! 8. [`StepSystems::Integrate`]: fixed-order force reduction, Yade's leapfrog, agitator rotation.
-//! 9. [`StepSystems::Scatter`]: write the new state back to the particle components.
-//! 10. [`StepSystems::Measure`]: agitator torque, power, unbalanced force, kinetic energy, health.
+//! 8. [`StepSystems::Effects`]: optional physical effects that add to the per-contact forces
+//!    (`crate::effects`: rolling resistance, viscous damping, liquid bridges), chained in scene order.
+//! 9. [`StepSystems::Integrate`]: fixed-order force reduction, Yade's leapfrog, agitator rotation.
+//! 10. [`StepSystems::Scatter`]: write the new state back to the particle components.
+//! 11. [`StepSystems::Measure`]: agitator torque, power, unbalanced force, kinetic energy, health.
 //!
 //! `First` and `Last` are empty hooks for plugins.
 
@@ -43,6 +45,8 @@ pub enum StepSystems {
     Bonds,
     /// Contact laws.
     Forces,
+    /// Effects that modify the contact forces of this step (after the law, before the reduction).
+    Effects,
     /// Force reduction and time integration.
     Integrate,
     /// Dense arrays → components.
@@ -69,6 +73,7 @@ pub fn new_step_schedule() -> Schedule {
                 StepSystems::NarrowPhase,
                 StepSystems::Bonds,
                 StepSystems::Forces,
+                StepSystems::Effects,
                 StepSystems::Integrate,
                 StepSystems::Scatter,
                 StepSystems::Measure,

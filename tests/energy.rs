@@ -21,8 +21,8 @@ fn frictionless_gas_in_a_closed_box_conserves_energy() {
     {
         // frictionless, non-cohesive grains and walls
         let mut m = sim.world.resource_mut::<grist::materials::Materials>();
-        m.list[0] = Material::frictional("grain", 2092.0, 20e6, 0.3, 0.0);
-        m.list[1] = Material::frictional("wall", 7750.0, 200e9, 0.3, 0.0);
+        m.set(0, Material::frictional("grain", 2092.0, 20e6, 0.3, 0.0));
+        m.set(1, Material::frictional("wall", 7750.0, 200e9, 0.3, 0.0));
     }
     let l = 0.05;
     for (p, n) in [

@@ -15,7 +15,7 @@ const R: f64 = 0.005;
 fn bonded_pair(mut grain: grist::materials::Material) -> grist::Sim {
     grain.name = "grain".into();
     let mut sim = coh_frict_sim(1e-5, DVec3::ZERO);
-    sim.world.resource_mut::<grist::materials::Materials>().list[0] = grain;
+    sim.world.resource_mut::<grist::materials::Materials>().set(0, grain);
     for x in [0.0, 2.0 * R - 1e-5] {
         let mut p = ParticleInit::at(DVec3::new(x, 0.0, 0.0), R, 0);
         p.kinematic = true;

@@ -192,6 +192,7 @@ fn r5_sphere_bouncing_on_a_steel_wall_matches_yade() {
                 ang_vel1: DVec3::ZERO,
                 ang_vel2: DVec3::ZERO,
                 wall: true,
+                tan_friction: steel().tan_friction.min(millet().tan_friction),
             },
             &g,
         );

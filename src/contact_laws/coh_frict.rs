@@ -150,7 +150,7 @@ impl ContactLaw for CohFrict {
                 return LawOutcome::Erase;
             }
         }
-        let tan_phi = pair.mat1.tan_friction.min(pair.mat2.tan_friction);
+        let tan_phi = pair.tan_friction;
         // Shear force, incremental.
         let mut fs = g.rotate(h.shear_force) - g.shear_inc_m * k.ks_n_per_m;
         let mut max_fs = adh_s;

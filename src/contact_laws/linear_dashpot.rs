@@ -67,7 +67,7 @@ impl ContactLaw for LinearDashpot {
         let k = stiffness(pair, g);
         let c_n = 2.0 * params.damping_ratio() * (pair.reduced_mass_kg() * k.kn_n_per_m).sqrt();
         let fn_n = k.kn_n_per_m * g.overlap_m - c_n * g.normal_velocity_m_s;
-        let tan_phi = pair.mat1.tan_friction.min(pair.mat2.tan_friction);
+        let tan_phi = pair.tan_friction;
         let mut fs = g.rotate(h.shear_force) - g.shear_inc_m * k.ks_n_per_m;
         let max_fs = fn_n.max(0.0) * tan_phi;
         let l2 = fs.length_squared();

@@ -51,6 +51,8 @@ pub struct PairInfo<'a> {
     pub ang_vel2: DVec3,
     /// Body 1 is a wall part.
     pub wall: bool,
+    /// Contact friction coefficient tan φ of the two materials ([`Materials::tan_friction`]).
+    pub tan_friction: f64,
 }
 
 impl PairInfo<'_> {
@@ -253,6 +255,7 @@ pub(crate) fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: us
         ang_vel1: c.ang_vel[i],
         ang_vel2: c.ang_vel[j],
         wall: false,
+        tan_friction: m.tan_friction(a, b),
     }
 }
 
@@ -271,6 +274,7 @@ pub(crate) fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, 
         ang_vel1: w.angular_velocity(),
         ang_vel2: c.ang_vel[p],
         wall: true,
+        tan_friction: m.tan_friction(w.material, c.material[p]),
     }
 }
 

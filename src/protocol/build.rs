@@ -5,6 +5,7 @@ use glam::DVec3;
 
 use crate::contact_laws::LawRegistry;
 use crate::core::{CoreConfig, ParticleInit};
+use crate::effects::EffectRegistry;
 use crate::geometry::agitator::agitator_shapes;
 use crate::geometry::drum::drum_shapes;
 use crate::geometry::{Shape, WallKind};
@@ -32,6 +33,15 @@ pub fn build_empty(scene: &Scene, registry: &LawRegistry) -> Result<Sim, SceneEr
     })?;
     let law = make(&f.contact_law.params, &materials).map_err(|e| SceneError::field("contact_law.params", e).in_file(&scene.path))?;
     sim.add_plugin(law.as_ref());
+    let effects = EffectRegistry::default();
+    for (k, spec) in f.effects.iter().enumerate() {
+        let field = format!("effects[{k}]");
+        let effect =
+            effects.get(&spec.name).ok_or_else(|| SceneError::field(&field, format!("unknown effect {:?}", spec.name)).in_file(&scene.path))?;
+        if let Some(plugin) = effect.plugin(spec.value, scene).map_err(|e| SceneError::field(&field, e).in_file(&scene.path))? {
+            sim.add_plugin(plugin.as_ref());
+        }
+    }
 
     let drum_mat = scene.material_id(&f.drum.material);
     for shape in drum_shapes(&f.drum) {

@@ -95,7 +95,7 @@ impl RunReport {
                 let point = exp.and_then(|e| e.points.iter().find(|p| (p.rev_per_s - r.rev_per_s).abs() < 1e-9));
                 let measured = point.map(|p| p.measured_power_w);
                 SpeedRow {
-                    rel_error_vs_measured: measured.map(|m| (r.power_w - m) / m),
+                    rel_error_vs_measured: measured.map(|m| (r.observed_power_w - m) / m),
                     measured_power_w: measured,
                     paper_simulated_power_w: point.and_then(|p| p.paper_simulated_power_w),
                     sim: r,
@@ -148,6 +148,9 @@ impl RunReport {
         for r in &self.speeds {
             let x = &r.sim;
             let opt = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
+            if x.observed_power_w != x.power_w {
+                s += &format!("{:5.2} | reported by the instrument (observation effects): {:.2} W\n", x.rev_per_s, x.observed_power_w);
+            }
             s += &format!(
                 "{:5.2} | {:8.2} ± {:>6} ({} × {:.1} s) | {:8.4} | {:>7} ({}/{}) | {:>7} | {:>7} | {:>7} | {:6.1}\n",
                 x.rev_per_s,
@@ -172,12 +175,12 @@ impl RunReport {
     pub fn write(&self, dir: &Path) -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let mut csv = String::from(
-            "rev_per_s,power_w,power_std_w,torque_nm,paper_style_power_w,measured_power_w,paper_simulated_power_w,rel_error_vs_measured\n",
+            "rev_per_s,power_w,power_std_w,torque_nm,paper_style_power_w,measured_power_w,paper_simulated_power_w,rel_error_vs_measured,observed_power_w\n",
         );
         for r in &self.speeds {
             let o = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_default();
             csv += &format!(
-                "{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{}\n",
                 r.sim.rev_per_s,
                 r.sim.power_w,
                 o(r.sim.power_std_w),
@@ -185,7 +188,8 @@ impl RunReport {
                 o(r.sim.paper_style_power_w),
                 o(r.measured_power_w),
                 o(r.paper_simulated_power_w),
-                o(r.rel_error_vs_measured)
+                o(r.rel_error_vs_measured),
+                r.sim.observed_power_w
             );
         }
         write_atomic(&dir.join("power.csv"), csv.as_bytes())?;

@@ -249,6 +249,10 @@ pub struct SpeedResult {
     pub rev_per_s: f64,
     /// Exact shaft work / measuring time \[W\].
     pub power_w: f64,
+    /// What the instrument reports: `power_w` plus the scene's observation effects (`drive_losses`);
+    /// equal to `power_w` without them \[W\].
+    #[serde(default)]
+    pub observed_power_w: f64,
     /// Standard deviation of the window means \[W\] (`window_s` windows); None with fewer than two windows.
     pub power_std_w: Option<f64>,
     /// Mean torque of the particles on the agitator about +x \[N·m\] (negative: it resists).
@@ -321,9 +325,11 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
     let bonds_at_end = (law.count_bonds)(&sim.world);
     let log = sim.world.resource::<PowerLog>().clone();
     let kept: Vec<f64> = log.samples_w.iter().cloned().filter(|p| *p > mix.paper_filter_min_w && *p <= mix.paper_filter_max_w).collect();
+    let power_w = log.mean_power_w();
     Ok(SpeedResult {
         rev_per_s,
-        power_w: log.mean_power_w(),
+        power_w,
+        observed_power_w: crate::effects::observed_power_w(scene, &crate::effects::EffectRegistry::default(), power_w, log.mean_torque_nm()),
         power_std_w: (log.window_means_w.len() >= 2).then(|| log.window_std_w()),
         torque_nm: log.mean_torque_nm(),
         window_s: mix.window_s,

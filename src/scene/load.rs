@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use super::error::{Problems, SceneError};
 use super::schema::{SceneFile, TimeStepSpec};
 use crate::contact_laws::LawRegistry;
+use crate::effects::EffectRegistry;
 use crate::geometry::drum::drum_volume_m3;
 use crate::materials::{Material, Materials};
 
@@ -70,7 +71,7 @@ impl Scene {
 
     /// Materials in scene order (`MaterialId(k)` = k-th).
     pub fn materials(&self) -> Materials {
-        Materials { list: self.file.materials.iter().map(Material::from_spec).collect() }
+        Materials::new(self.file.materials.iter().map(Material::from_spec).collect())
     }
 
     /// Id of a material by name (validated scenes always resolve).
@@ -253,12 +254,37 @@ impl Scene {
 
         if let Some(e) = &f.experiment {
             p.require(!e.points.is_empty(), "experiment.points", || "must list at least one point".into());
+            if let Some(fr) = e.fill_fraction {
+                p.require(fr.is_finite() && fr > 0.0 && fr <= 1.0, "experiment.fill_fraction", || format!("must be within (0, 1], got {fr}"));
+            }
             let speeds: Vec<f64> = e.points.iter().map(|x| x.rev_per_s).collect();
             check_speeds(&mut p, "experiment.points", &speeds);
             for (k, pt) in e.points.iter().enumerate() {
                 p.require(pt.measured_power_w.is_finite(), &format!("experiment.points[{k}].measured_power_w"), || "must be finite".into());
                 if let Some(s) = pt.measured_power_std_w {
                     p.positive(&format!("experiment.points[{k}].measured_power_std_w"), s);
+                }
+            }
+        }
+        let effects = EffectRegistry::default();
+        for (k, spec) in f.effects.iter().enumerate() {
+            let at = |field: &str| format!("effects[{k}].{field}");
+            match effects.get(&spec.name) {
+                None => p.errors.push(SceneError::field(
+                    &at("name"),
+                    format!("unknown effect {:?}; known: {}", spec.name, effects.names().join(", ")),
+                )),
+                Some(e) => {
+                    let par = e.param();
+                    p.require(par.contains(spec.value), &at("value"), || {
+                        format!("{} {} must be within [{}, {}] {}, got {}", spec.name, par.name, par.min, par.max, par.unit, spec.value)
+                    });
+                    p.require(f.effects[..k].iter().all(|o| o.name != spec.name), &at("name"), || format!("effect {:?} listed twice", spec.name));
+                    if par.contains(spec.value)
+                        && let Err(msg) = e.plugin(spec.value, self)
+                    {
+                        p.errors.push(SceneError::field(&at("value"), msg));
+                    }
                 }
             }
         }

@@ -48,6 +48,20 @@ pub struct SceneFile {
     /// Measurements to compare with (the paper's Table IV for the drum).
     #[serde(default)]
     pub experiment: Option<ExperimentSpec>,
+    /// Optional physical effects switched on while mixing (`crate::effects`). Default: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub effects: Vec<EffectSpec>,
+}
+
+/// One effect of the library at a parameter value inside its physical range.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EffectSpec {
+    /// Effect name (`rolling_resistance`, `density_scale`, `restitution`, `capillary_cohesion`,
+    /// `wall_friction`, `drive_losses`).
+    pub name: String,
+    /// Its parameter value, in the effect's unit.
+    pub value: f64,
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -318,6 +332,9 @@ fn fifty() -> f64 {
 pub struct ExperimentSpec {
     /// Where the numbers come from.
     pub source: String,
+    /// The experiment's fill fraction of the drum volume, if stated (the audit compares the bed with it).
+    #[serde(default)]
+    pub fill_fraction: Option<f64>,
     pub points: Vec<ExperimentPoint>,
 }
 

@@ -1,0 +1,496 @@
+//! Steps 4–5 of the workflow: effect signatures as interpolated response curves, bounded fits of every
+//! single candidate and every pair, scores (χ², AICc, leave-one-speed-out), and the verdict.
+//!
+//! No simulation runs here: each engine effect's response ΔP_i(θ) at speed i is the quadratic through
+//! the baseline (θ_off, 0) and the two probe runs (θ_ref, Δ_ref) and (θ_far, Δ_far), where θ_far is the end
+//! of the physical range away from θ_off — so every value in the range is interpolated, never
+//! extrapolated. Effects in a pair add (ΔP_a + ΔP_b): interactions are neglected and the corrected run
+//! checks the sum. Observation effects are applied last, to the predicted shaft power.
+
+use serde::{Deserialize, Serialize};
+
+use super::stats::{aicc, chi2_p_value, cosine, golden_min};
+use crate::effects::{EffectKind, EffectParam};
+
+/// A candidate effect with its measured signature.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Candidate {
+    pub name: String,
+    pub kind: EffectKindTag,
+    pub param_name: String,
+    pub unit: String,
+    pub min: f64,
+    pub max: f64,
+    pub off: f64,
+    pub reference: f64,
+    /// Probe values and the power change they caused per speed \[W\] (engine effects; empty otherwise).
+    pub probes: Vec<Probe>,
+    pub separating_measurement: String,
+}
+
+/// Serializable [`EffectKind`].
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum EffectKindTag {
+    Engine,
+    Observation,
+}
+
+impl From<EffectKind> for EffectKindTag {
+    fn from(k: EffectKind) -> Self {
+        match k {
+            EffectKind::Engine => EffectKindTag::Engine,
+            EffectKind::Observation => EffectKindTag::Observation,
+        }
+    }
+}
+
+/// One probe run of an engine effect.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Probe {
+    pub value: f64,
+    /// P(θ) − P(θ_off) per speed \[W\].
+    pub delta_w: Vec<f64>,
+    /// Standard error of that difference (paired batch means) \[W\].
+    pub delta_std_w: Vec<f64>,
+}
+
+impl Candidate {
+    /// The library entry's parameter, with no signature yet.
+    pub fn new(name: &str, kind: EffectKind, p: EffectParam, separating: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            kind: kind.into(),
+            param_name: p.name.to_string(),
+            unit: p.unit.to_string(),
+            min: p.min,
+            max: p.max,
+            off: p.off,
+            reference: p.reference,
+            probes: Vec::new(),
+            separating_measurement: separating.to_string(),
+        }
+    }
+
+    /// The far probe value: the end of the range away from θ_off.
+    pub fn far(&self) -> f64 {
+        if (self.max - self.off).abs() >= (self.off - self.min).abs() { self.max } else { self.min }
+    }
+
+    /// The values the workflow probes with DEM runs.
+    pub fn probe_values(&self) -> Vec<f64> {
+        match self.kind {
+            EffectKindTag::Engine => vec![self.reference, self.far()],
+            EffectKindTag::Observation => Vec::new(),
+        }
+    }
+
+    /// ΔP at speed i for value θ (Lagrange quadratic through the off point and the probes).
+    pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
+        let mut xs = vec![self.off];
+        let mut ys = vec![0.0];
+        for p in &self.probes {
+            xs.push(p.value);
+            ys.push(p.delta_w[i]);
+        }
+        let mut s = 0.0;
+        for a in 0..xs.len() {
+            let mut l = 1.0;
+            for b in 0..xs.len() {
+                if a != b {
+                    l *= (theta - xs[b]) / (xs[a] - xs[b]);
+                }
+            }
+            s += ys[a] * l;
+        }
+        s
+    }
+
+    /// Whether `theta` sits on a bound of the range (within 1 % of its width).
+    pub fn at_bound(&self, theta: f64) -> bool {
+        let w = self.max - self.min;
+        theta <= self.min + 0.01 * w || theta >= self.max - 0.01 * w
+    }
+}
+
+/// The fitting problem: measured data, baseline prediction, candidates.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    pub omega_rad_per_s: Vec<f64>,
+    pub measured_w: Vec<f64>,
+    /// Total σ per speed: measurement and simulation noise in quadrature \[W\].
+    pub sigma_w: Vec<f64>,
+    /// Baseline simulated shaft power \[W\].
+    pub baseline_w: Vec<f64>,
+    pub candidates: Vec<Candidate>,
+}
+
+impl Problem {
+    pub fn n(&self) -> usize {
+        self.measured_w.len()
+    }
+
+    /// Predicted reported power per speed with the given (candidate index, value) set.
+    pub fn predict(&self, set: &[(usize, f64)]) -> Vec<f64> {
+        (0..self.n())
+            .map(|i| {
+                let mut p = self.baseline_w[i];
+                for &(c, v) in set {
+                    if self.candidates[c].kind == EffectKindTag::Engine {
+                        p += self.candidates[c].delta_w(i, v);
+                    }
+                }
+                for &(c, v) in set {
+                    let cand = &self.candidates[c];
+                    if cand.kind == EffectKindTag::Observation {
+                        let torque = p / self.omega_rad_per_s[i];
+                        p = observe(&cand.name, v, p, torque.abs());
+                    }
+                }
+                p
+            })
+            .collect()
+    }
+
+    /// χ² of a prediction over the speeds in `mask`.
+    pub fn chi2(&self, pred: &[f64], mask: &[bool]) -> f64 {
+        (0..self.n()).filter(|&i| mask[i]).map(|i| ((self.measured_w[i] - pred[i]) / self.sigma_w[i]).powi(2)).sum()
+    }
+
+    fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
+        self.chi2(&self.predict(set), mask)
+    }
+}
+
+/// Observation effects by name (the library's formulas, so the fit needs no registry).
+fn observe(name: &str, value: f64, power_w: f64, torque_nm: f64) -> f64 {
+    let reg = crate::effects::EffectRegistry::default();
+    match reg.get(name) {
+        Some(e) => e.observe(value, power_w, torque_nm),
+        None => power_w,
+    }
+}
+
+/// Best value of candidate `c` alone on the speeds in `mask` (grid, then golden section).
+pub fn fit_single(pb: &Problem, c: usize, mask: &[bool]) -> f64 {
+    let cand = &pb.candidates[c];
+    let (lo, hi) = (cand.min, cand.max);
+    let f = |v: f64| pb.chi2_of(&[(c, v)], mask);
+    let n = 200;
+    let (mut best, mut best_f) = (lo, f64::INFINITY);
+    for k in 0..=n {
+        let v = lo + (hi - lo) * k as f64 / n as f64;
+        let fv = f(v);
+        if fv < best_f {
+            best = v;
+            best_f = fv;
+        }
+    }
+    let h = (hi - lo) / n as f64;
+    let v = golden_min(f, (best - h).max(lo), (best + h).min(hi), 40);
+    if f(v) < best_f { v } else { best }
+}
+
+/// Best values of candidates a and b together (grid, then alternating golden sections).
+pub fn fit_pair(pb: &Problem, a: usize, b: usize, mask: &[bool]) -> (f64, f64) {
+    let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
+    let f = |x: f64, y: f64| pb.chi2_of(&[(a, x), (b, y)], mask);
+    let n = 40;
+    let (mut bx, mut by, mut bf) = (ca.off, cb.off, f64::INFINITY);
+    for i in 0..=n {
+        let x = ca.min + (ca.max - ca.min) * i as f64 / n as f64;
+        for j in 0..=n {
+            let y = cb.min + (cb.max - cb.min) * j as f64 / n as f64;
+            let v = f(x, y);
+            if v < bf {
+                (bx, by, bf) = (x, y, v);
+            }
+        }
+    }
+    let (hx, hy) = ((ca.max - ca.min) / n as f64, (cb.max - cb.min) / n as f64);
+    for _ in 0..4 {
+        let x = golden_min(|x| f(x, by), (bx - hx).max(ca.min), (bx + hx).min(ca.max), 30);
+        if f(x, by) < bf {
+            bx = x;
+            bf = f(bx, by);
+        }
+        let y = golden_min(|y| f(bx, y), (by - hy).max(cb.min), (by + hy).min(cb.max), 30);
+        if f(bx, y) < bf {
+            by = y;
+            bf = f(bx, by);
+        }
+    }
+    (bx, by)
+}
+
+/// One fitted effect.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FittedEffect {
+    pub name: String,
+    pub param_name: String,
+    pub value: f64,
+    /// One-sigma uncertainty from the curvature of χ² (Δχ² = 1), with the other effect held fixed.
+    pub std: f64,
+    pub at_bound: bool,
+}
+
+/// A scored model: the baseline, one candidate, or a pair.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ModelScore {
+    /// `baseline`, `a`, or `a+b`.
+    pub label: String,
+    pub effects: Vec<FittedEffect>,
+    pub chi2: f64,
+    pub dof: usize,
+    /// P(χ² ≥ observed) for `dof` = speeds − parameters: ≥ 0.05 means consistent with the noise.
+    pub p_value: f64,
+    pub aicc: f64,
+    /// Leave-one-speed-out: RMS of (measured − predicted)/σ at the left-out speed, refitting without it.
+    pub loso_rms_z: f64,
+    /// Leave-one-speed-out mean |relative error|.
+    pub loso_mean_abs_rel_error: f64,
+    /// 1 − χ²/χ²_baseline.
+    pub explained_fraction: f64,
+    pub predicted_w: Vec<f64>,
+}
+
+fn curvature_std(f: impl Fn(f64) -> f64, v: f64, lo: f64, hi: f64) -> f64 {
+    let h = 1e-3 * (hi - lo);
+    let (a, b) = ((v - h).max(lo), (v + h).min(hi));
+    let m = 0.5 * (a + b);
+    let d2 = (f(b) - 2.0 * f(m) + f(a)) / (0.5 * (b - a)).powi(2);
+    if d2 > 0.0 { (2.0 / d2).sqrt() } else { f64::INFINITY }
+}
+
+fn fit_set(pb: &Problem, idx: &[usize], mask: &[bool]) -> Vec<(usize, f64)> {
+    match idx {
+        [] => Vec::new(),
+        [a] => vec![(*a, fit_single(pb, *a, mask))],
+        [a, b] => {
+            let (x, y) = fit_pair(pb, *a, *b, mask);
+            vec![(*a, x), (*b, y)]
+        }
+        _ => unreachable!("singles and pairs only"),
+    }
+}
+
+/// Fit and score the model made of candidates `idx` (empty: the baseline).
+pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
+    let n = pb.n();
+    let all = vec![true; n];
+    let set = fit_set(pb, idx, &all);
+    let pred = pb.predict(&set);
+    let chi2 = pb.chi2(&pred, &all);
+    let k = idx.len();
+    let effects = set
+        .iter()
+        .enumerate()
+        .map(|(pos, &(c, v))| {
+            let cand = &pb.candidates[c];
+            let f = |x: f64| {
+                let mut s = set.clone();
+                s[pos].1 = x;
+                pb.chi2_of(&s, &all)
+            };
+            FittedEffect {
+                name: cand.name.clone(),
+                param_name: cand.param_name.clone(),
+                value: v,
+                std: curvature_std(f, v, cand.min, cand.max),
+                at_bound: cand.at_bound(v),
+            }
+        })
+        .collect();
+    // leave one speed out
+    let (mut z2, mut rel) = (0.0, 0.0);
+    for i in 0..n {
+        let mut mask = all.clone();
+        mask[i] = false;
+        let s = fit_set(pb, idx, &mask);
+        let p = pb.predict(&s)[i];
+        z2 += ((pb.measured_w[i] - p) / pb.sigma_w[i]).powi(2);
+        rel += ((p - pb.measured_w[i]) / pb.measured_w[i]).abs();
+    }
+    let label = if idx.is_empty() { "baseline".to_string() } else { idx.iter().map(|&c| pb.candidates[c].name.clone()).collect::<Vec<_>>().join("+") };
+    ModelScore {
+        label,
+        effects,
+        chi2,
+        dof: n.saturating_sub(k),
+        p_value: chi2_p_value(chi2, n.saturating_sub(k)),
+        aicc: aicc(chi2, k, n),
+        loso_rms_z: (z2 / n as f64).sqrt(),
+        loso_mean_abs_rel_error: rel / n as f64,
+        explained_fraction: if chi2_baseline > 0.0 { 1.0 - chi2 / chi2_baseline } else { 0.0 },
+        predicted_w: pred,
+    }
+}
+
+/// A pair of candidates whose signatures point the same way.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Collinearity {
+    pub a: String,
+    pub b: String,
+    /// |cos| of the σ-weighted signature vectors at the reference values.
+    pub cosine: f64,
+    pub separable: bool,
+    /// The measurements that would separate them.
+    pub advice: String,
+}
+
+/// Signatures with |cos| above this cannot be told apart with power-vs-speed data.
+pub const COLLINEAR_COSINE: f64 = 0.98;
+
+/// Pairwise collinearity of the candidates' signatures (reference value, σ-weighted).
+pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
+    let sig: Vec<Vec<f64>> = pb
+        .candidates
+        .iter()
+        .enumerate()
+        .map(|(c, cand)| {
+            let p = pb.predict(&[(c, cand.reference)]);
+            (0..pb.n()).map(|i| (p[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect()
+        })
+        .collect();
+    let mut out = Vec::new();
+    for a in 0..sig.len() {
+        for b in a + 1..sig.len() {
+            let c = cosine(&sig[a], &sig[b]).abs();
+            let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
+            out.push(Collinearity {
+                a: ca.name.clone(),
+                b: cb.name.clone(),
+                cosine: c,
+                separable: c < COLLINEAR_COSINE,
+                advice: format!("{}: {}; {}: {}", ca.name, ca.separating_measurement, cb.name, cb.separating_measurement),
+            });
+        }
+    }
+    out
+}
+
+/// The workflow's answer.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum VerdictKind {
+    /// The baseline agrees with the measurements within their noise.
+    NoDiscrepancy,
+    /// One effect (or one pair) clearly best, inside its range, residual consistent with noise.
+    Named,
+    /// Two explanations within the AICc margin.
+    Ambiguous,
+    /// The best model improves the fit but does not explain the gap.
+    Partial,
+    /// Nothing in the library explains the gap.
+    None,
+}
+
+/// Verdict with the model(s) it names and why.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Verdict {
+    pub kind: VerdictKind,
+    /// Model labels named (one for `named`/`partial`, two for `ambiguous`).
+    pub models: Vec<String>,
+    pub reason: String,
+    /// For `ambiguous`: the measurements that would separate the two.
+    pub advice: Option<String>,
+}
+
+/// Thresholds of the verdict (documented in `systems_docs/discovery.md`).
+pub const P_CONSISTENT: f64 = 0.05;
+/// AICc difference below which two models are equally supported (Burnham & Anderson).
+pub const AICC_MARGIN: f64 = 2.0;
+/// A `named` model must also predict left-out speeds: RMS z at most this.
+pub const LOSO_MAX_RMS_Z: f64 = 2.0;
+
+/// Decide from the scored models (`scores[0]` is the baseline).
+pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
+    let base = &scores[0];
+    if base.p_value >= P_CONSISTENT {
+        return Verdict {
+            kind: VerdictKind::NoDiscrepancy,
+            models: vec![],
+            reason: format!("baseline χ² = {:.2} for {} speeds, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise", base.chi2, pb.n(), base.p_value),
+            advice: None,
+        };
+    }
+    let consistent = |m: &ModelScore| m.p_value >= P_CONSISTENT;
+    let interior = |m: &ModelScore| m.effects.iter().all(|e| !e.at_bound);
+    let mut ranked: Vec<&ModelScore> = scores[1..].iter().filter(|m| m.aicc.is_finite()).collect();
+    ranked.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
+    let Some(best) = ranked.first().copied() else {
+        return Verdict { kind: VerdictKind::None, models: vec![], reason: "no candidate could be fitted".into(), advice: None };
+    };
+    let improves = best.aicc < base.aicc - AICC_MARGIN;
+    if !improves {
+        return Verdict {
+            kind: VerdictKind::None,
+            models: vec![],
+            reason: format!("no candidate improves AICc by more than {AICC_MARGIN} over the baseline ({:.1})", base.aicc),
+            advice: None,
+        };
+    }
+    let good = |m: &ModelScore| consistent(m) && interior(m) && m.loso_rms_z <= LOSO_MAX_RMS_Z;
+    if !good(best) {
+        let why = if !consistent(best) {
+            format!("residual χ² = {:.2} (p = {:.3}) is not consistent with the noise", best.chi2, best.p_value)
+        } else if !interior(best) {
+            "its fitted value sits on the bound of the physical range".to_string()
+        } else {
+            format!("it does not predict left-out speeds (LOSO RMS z = {:.2})", best.loso_rms_z)
+        };
+        return Verdict {
+            kind: VerdictKind::Partial,
+            models: vec![best.label.clone()],
+            reason: format!("{} is the best model (AICc {:.1} vs baseline {:.1}, {:.0} % of χ² explained) but {why}", best.label, best.aicc, base.aicc, 100.0 * best.explained_fraction),
+            advice: None,
+        };
+    }
+    // A rival: another good model, within the margin, that is not a superset of the best.
+    let rival = ranked[1..]
+        .iter()
+        .copied()
+        .filter(|m| good(m) && m.aicc - best.aicc < AICC_MARGIN)
+        .find(|m| !m.effects.iter().all(|e| best.effects.iter().any(|b| b.name == e.name)) && !best.effects.iter().all(|b| m.effects.iter().any(|e| e.name == b.name)));
+    if let Some(r) = rival {
+        let advice = pb
+            .candidates
+            .iter()
+            .filter(|c| best.effects.iter().chain(&r.effects).any(|e| e.name == c.name))
+            .map(|c| format!("{}: {}", c.name, c.separating_measurement))
+            .collect::<Vec<_>>()
+            .join("; ");
+        return Verdict {
+            kind: VerdictKind::Ambiguous,
+            models: vec![best.label.clone(), r.label.clone()],
+            reason: format!("{} (AICc {:.1}) and {} (AICc {:.1}) both fit within ΔAICc < {AICC_MARGIN}", best.label, best.aicc, r.label, r.aicc),
+            advice: Some(advice),
+        };
+    }
+    Verdict {
+        kind: VerdictKind::Named,
+        models: vec![best.label.clone()],
+        reason: format!(
+            "{} fits with χ² = {:.2} (p = {:.3}), inside its range, LOSO RMS z = {:.2}; the next model is ≥ {AICC_MARGIN} AICc behind",
+            best.label, best.chi2, best.p_value, best.loso_rms_z
+        ),
+        advice: None,
+    }
+}
+
+/// Score the baseline, every candidate alone and every pair, and decide.
+pub fn select(pb: &Problem) -> (Vec<ModelScore>, Verdict) {
+    let base = score(pb, &[], 0.0);
+    let chi0 = base.chi2;
+    let mut scores = vec![ModelScore { explained_fraction: 0.0, ..base }];
+    let m = pb.candidates.len();
+    for a in 0..m {
+        scores.push(score(pb, &[a], chi0));
+    }
+    for a in 0..m {
+        for b in a + 1..m {
+            scores.push(score(pb, &[a, b], chi0));
+        }
+    }
+    let v = decide(pb, &scores);
+    (scores, v)
+}

@@ -1,0 +1,119 @@
+//! Measured power per speed: from a scene's `experiment` block or a CSV `rev_per_s,power_w[,power_std_w]`.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::scene::Scene;
+
+/// One measured speed with its one-sigma uncertainty.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MeasuredPoint {
+    pub rev_per_s: f64,
+    pub power_w: f64,
+    pub std_w: f64,
+    /// True when σ was not given and the default 3 % + 0.5 W was assumed.
+    pub std_assumed: bool,
+}
+
+/// σ assumed when a measurement gives none: 3 % of the value plus 0.5 W.
+pub fn default_std_w(power_w: f64) -> f64 {
+    0.03 * power_w.abs() + 0.5
+}
+
+/// The scene's `experiment` points.
+pub fn from_scene(scene: &Scene) -> Result<Vec<MeasuredPoint>, String> {
+    let e = scene.file.experiment.as_ref().ok_or_else(|| {
+        format!("{}: the scene has no `experiment` block; give the measurements with --measured FILE", scene.path.display())
+    })?;
+    Ok(e.points
+        .iter()
+        .map(|p| MeasuredPoint {
+            rev_per_s: p.rev_per_s,
+            power_w: p.measured_power_w,
+            std_w: p.measured_power_std_w.unwrap_or_else(|| default_std_w(p.measured_power_w)),
+            std_assumed: p.measured_power_std_w.is_none(),
+        })
+        .collect())
+}
+
+/// Parse a measurement CSV. A header line (`rev_per_s,...`) is optional; `#` starts a comment. Errors
+/// name the file, the line and the column.
+pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+    let at = |line: usize, msg: String| format!("{}:{line}: {msg}", path.display());
+    let mut out: Vec<MeasuredPoint> = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = k + 1;
+        let l = raw.split('#').next().unwrap_or("").trim();
+        if l.is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = l.split(',').map(str::trim).collect();
+        if out.is_empty() && cols[0].eq_ignore_ascii_case("rev_per_s") {
+            continue;
+        }
+        if !(2..=3).contains(&cols.len()) {
+            return Err(at(line, format!("expected rev_per_s,power_w[,power_std_w], got {} columns", cols.len())));
+        }
+        let num = |c: usize, name: &str| -> Result<f64, String> {
+            let v: f64 = cols[c].parse().map_err(|_| at(line, format!("column {name}: {:?} is not a number", cols[c])))?;
+            if v.is_finite() { Ok(v) } else { Err(at(line, format!("column {name}: must be finite, got {v}"))) }
+        };
+        let speed = num(0, "rev_per_s")?;
+        let power = num(1, "power_w")?;
+        if speed <= 0.0 {
+            return Err(at(line, format!("column rev_per_s: speeds must be > 0, got {speed}")));
+        }
+        if let Some(prev) = out.last()
+            && speed <= prev.rev_per_s
+        {
+            return Err(at(line, format!("column rev_per_s: speeds must increase strictly, got {speed} after {}", prev.rev_per_s)));
+        }
+        let (std_w, std_assumed) = if cols.len() == 3 && !cols[2].is_empty() {
+            let s = num(2, "power_std_w")?;
+            if s <= 0.0 {
+                return Err(at(line, format!("column power_std_w: must be > 0, got {s}")));
+            }
+            (s, false)
+        } else {
+            (default_std_w(power), true)
+        };
+        out.push(MeasuredPoint { rev_per_s: speed, power_w: power, std_w, std_assumed });
+    }
+    if out.is_empty() {
+        return Err(format!("{}: no measurements (expected lines rev_per_s,power_w[,power_std_w])", path.display()));
+    }
+    Ok(out)
+}
+
+/// Read a measurement CSV file.
+pub fn read_csv(path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read measurements {}: {e}", path.display()))?;
+    parse_csv(&text, path)
+}
+
+/// Write measurements as CSV (what `grist twin` produces).
+pub fn to_csv(points: &[MeasuredPoint]) -> String {
+    let mut s = String::from("rev_per_s,power_w,power_std_w\n");
+    for p in points {
+        s += &format!("{},{},{}\n", p.rev_per_s, p.power_w, p.std_w);
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_with_and_without_sigma() {
+        let p = parse_csv("rev_per_s,power_w,power_std_w\n0.5, 10, 1\n1.0,20\n", Path::new("m.csv")).unwrap();
+        assert_eq!(p.len(), 2);
+        assert!(!p[0].std_assumed && p[0].std_w == 1.0);
+        assert!(p[1].std_assumed && (p[1].std_w - 1.1).abs() < 1e-12);
+        let e = parse_csv("1.0,5\n0.5,3\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:2") && e.contains("increase"), "{e}");
+        assert!(parse_csv("", Path::new("m.csv")).unwrap_err().contains("no measurements"));
+        assert!(parse_csv("0.5,NaN\n", Path::new("m.csv")).unwrap_err().contains("finite"));
+    }
+}

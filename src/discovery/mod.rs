@@ -1,0 +1,619 @@
+//! The discrepancy workflow: find where simulation and measurement disagree, name the missing effect,
+//! add it to the model and show the gap shrink (`grist discover`), and prove it on synthetic data with a
+//! hidden effect (`grist twin`). The method is described step by step in `systems_docs/discovery.md`.
+//!
+//! 1. **Audit** ([`Audit`]): bed mass, fill, particle size vs blade height, run length, simulation noise.
+//! 2. **Residuals** ([`Residuals`]): per-speed gap, z-scores, trend models, χ² test → `no_discrepancy`.
+//! 3. **Candidates**: the effect library ([`crate::effects`]), restricted by `--effects`.
+//! 4. **Signatures**: two probe runs per engine effect and speed from the same cached bed.
+//! 5. **Fit and select** ([`fit`]): singles and pairs, AICc and leave-one-speed-out, verdict.
+//! 6. **Correct**: `corrected.ron` = scene + fitted effects, run with a new seed, before/after table.
+
+pub mod fit;
+pub mod measured;
+pub mod plot;
+pub mod runs;
+pub mod stats;
+pub mod surrogate;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use self::fit::{Candidate, Collinearity, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select};
+use self::measured::MeasuredPoint;
+use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
+use self::stats::{chi2_p_value, weighted_lsq};
+use crate::effects::{EffectKind, EffectRegistry};
+use crate::protocol::RunError;
+use crate::protocol::report::write_atomic;
+use crate::scene::Scene;
+use crate::scene::schema::EffectSpec;
+
+/// Step 1: facts about the model to check before fitting anything.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Audit {
+    pub particles: usize,
+    pub bed_mass_kg: f64,
+    pub fill_height_m: f64,
+    pub fill_fraction: f64,
+    pub packing_fraction: f64,
+    pub drum_volume_m3: f64,
+    /// The experiment's fill fraction, if the scene states it.
+    pub experiment_fill_fraction: Option<f64>,
+    /// Mass the experiment's fill would hold at the simulated bed's bulk density \[kg\].
+    pub experiment_fill_mass_kg: Option<f64>,
+    /// Mean particle diameter / blade height.
+    pub particle_to_blade_height: Option<f64>,
+    /// Blade tip gap / largest diameter.
+    pub tip_gap_to_diameter: Option<f64>,
+    pub spinup_revs: f64,
+    pub measure_revs: f64,
+    /// Relative simulation noise per speed (standard error / power).
+    pub rel_sim_noise: Vec<f64>,
+    /// Human-readable findings.
+    pub findings: Vec<String>,
+}
+
+/// Step 2: the gap per speed and its shape.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Residuals {
+    pub rows: Vec<ResidualRow>,
+    pub chi2: f64,
+    pub p_value: f64,
+    /// Trend models of the gap, best (lowest AICc) first.
+    pub trends: Vec<TrendFit>,
+    /// Slope of the relative gap per rev/s and its z-score: > 0 the gap grows with speed, < 0 it fades.
+    pub rel_gap_slope_per_rev_s: f64,
+    pub rel_gap_slope_z: f64,
+    pub reading: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ResidualRow {
+    pub rev_per_s: f64,
+    pub measured_w: f64,
+    pub measured_std_w: f64,
+    pub std_assumed: bool,
+    pub simulated_w: f64,
+    pub sim_std_err_w: f64,
+    /// measured − simulated \[W\].
+    pub gap_w: f64,
+    /// (simulated − measured)/measured.
+    pub rel_error: f64,
+    pub z: f64,
+    /// Torque view: measured/ω − simulated/ω \[N·m\].
+    pub torque_gap_nm: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TrendFit {
+    /// `offset` (gap = a), `ratio` (measured = r·sim), `torque_offset` (gap = τ·ω), `linear` (gap = a + b·f).
+    pub model: String,
+    pub coefficients: Vec<f64>,
+    pub chi2: f64,
+    pub aicc: f64,
+}
+
+/// One row of the before/after table.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CorrectedRow {
+    pub rev_per_s: f64,
+    pub measured_w: f64,
+    pub baseline_w: f64,
+    pub corrected_w: f64,
+    pub rel_error_baseline: f64,
+    pub rel_error_corrected: f64,
+}
+
+/// The full result, saved as `discovery.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Discovery {
+    pub scene: String,
+    pub measured_source: String,
+    pub audit: Audit,
+    pub residuals: Residuals,
+    pub candidates: Vec<Candidate>,
+    pub collinearity: Vec<Collinearity>,
+    pub models: Vec<ModelScore>,
+    pub verdict: Verdict,
+    /// The effects written into `corrected.ron` (empty when nothing was named).
+    pub corrected_effects: Vec<EffectSpec>,
+    pub corrected_seed: Option<u64>,
+    pub table: Vec<CorrectedRow>,
+    pub mean_abs_rel_error_baseline: f64,
+    pub mean_abs_rel_error_corrected: Option<f64>,
+    pub simulations_run: usize,
+    pub simulations_cached: usize,
+    pub wall_time_s: f64,
+}
+
+/// Options of `grist discover`.
+#[derive(Clone, Debug)]
+pub struct DiscoverOptions {
+    pub measured: Vec<MeasuredPoint>,
+    pub measured_source: String,
+    /// Candidate effect names (the library by default).
+    pub effects: Vec<String>,
+    pub jobs: JobOptions,
+    /// Threads of the one-off deposition runs.
+    pub threads: Option<usize>,
+    pub out_dir: PathBuf,
+    /// Run the corrected scene (step 6).
+    pub run_corrected: bool,
+    /// Seed of the corrected run's bed (default: scene seed + 1).
+    pub corrected_seed: Option<u64>,
+    pub print: bool,
+}
+
+fn say(print: bool, s: &str) {
+    if print {
+        println!("{s}");
+    }
+}
+
+fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedFacts, base: &[SimPoint]) -> Audit {
+    let f = &scene.file;
+    let mut findings = Vec::new();
+    let exp_fill = f.experiment.as_ref().and_then(|e| e.fill_fraction);
+    let bulk_density = bed.bed_mass_kg / (bed.fill_fraction * bed.drum_volume_m3).max(1e-300);
+    let exp_mass = exp_fill.map(|fr| fr * bed.drum_volume_m3 * bulk_density);
+    findings.push(format!(
+        "bed: {} particles, {:.3} kg, fill height {:.1} mm, fill {:.1} % of {:.1} dm³, packing {:.2}",
+        bed.particle_count,
+        bed.bed_mass_kg,
+        bed.fill_height_m * 1e3,
+        bed.fill_fraction * 100.0,
+        bed.drum_volume_m3 * 1e3,
+        bed.packing_fraction
+    ));
+    if let (Some(fr), Some(m)) = (exp_fill, exp_mass) {
+        let ratio = m / bed.bed_mass_kg;
+        findings.push(format!(
+            "the experiment fills {:.1} % of the drum: at the simulated bulk density {:.0} kg/m³ that is {:.2} kg, {:.2} × the simulated bed{}",
+            fr * 100.0,
+            bulk_density,
+            m,
+            ratio,
+            if (ratio - 1.0).abs() > 0.15 { " — the simulated charge does not match the experiment's" } else { "" }
+        ));
+    }
+    let d_mean = 0.5 * (f.particles.diameter_min_m + f.particles.diameter_max_m);
+    let (mut blade_ratio, mut gap_ratio) = (None, None);
+    if let Some(a) = &f.agitator {
+        let h = a.blade_outer_radius_m - a.blade_inner_radius_m;
+        let gap = f.drum.trough_radius_m - a.blade_outer_radius_m;
+        blade_ratio = Some(d_mean / h);
+        gap_ratio = Some(gap / f.particles.diameter_max_m);
+        findings.push(format!(
+            "particles: mean diameter {:.1} mm = {:.2} × the blade height {:.1} mm; tip gap {:.1} mm = {:.2} × d_max{}",
+            d_mean * 1e3,
+            d_mean / h,
+            h * 1e3,
+            gap * 1e3,
+            gap / f.particles.diameter_max_m,
+            if gap < f.particles.diameter_max_m { " (grains can wedge between blade tips and the trough)" } else { "" }
+        ));
+    }
+    let rel: Vec<f64> = base.iter().map(|p| p.std_err_w / p.power_w.abs().max(1e-12)).collect();
+    findings.push(format!(
+        "run length: {} rev spin-up + {} rev measured per speed; simulation noise (batch means) {}",
+        o.jobs.spinup_revs,
+        o.jobs.measure_revs,
+        base.iter().zip(&rel).map(|(p, r)| format!("{:.2} rev/s ±{:.1} %", p.rev_per_s, r * 100.0)).collect::<Vec<_>>().join(", ")
+    ));
+    if o.measured.iter().any(|m| m.std_assumed) {
+        findings.push("measurement σ not given: assumed 3 % + 0.5 W".to_string());
+    }
+    Audit {
+        particles: bed.particle_count,
+        bed_mass_kg: bed.bed_mass_kg,
+        fill_height_m: bed.fill_height_m,
+        fill_fraction: bed.fill_fraction,
+        packing_fraction: bed.packing_fraction,
+        drum_volume_m3: bed.drum_volume_m3,
+        experiment_fill_fraction: exp_fill,
+        experiment_fill_mass_kg: exp_mass,
+        particle_to_blade_height: blade_ratio,
+        tip_gap_to_diameter: gap_ratio,
+        spinup_revs: o.jobs.spinup_revs,
+        measure_revs: o.jobs.measure_revs,
+        rel_sim_noise: rel,
+        findings,
+    }
+}
+
+fn residuals(measured: &[MeasuredPoint], base: &[SimPoint], sigma: &[f64]) -> Residuals {
+    let n = measured.len();
+    let rows: Vec<ResidualRow> = measured
+        .iter()
+        .zip(base)
+        .zip(sigma)
+        .map(|((m, b), s)| {
+            let omega = 2.0 * std::f64::consts::PI * m.rev_per_s;
+            ResidualRow {
+                rev_per_s: m.rev_per_s,
+                measured_w: m.power_w,
+                measured_std_w: m.std_w,
+                std_assumed: m.std_assumed,
+                simulated_w: b.observed_power_w,
+                sim_std_err_w: b.std_err_w,
+                gap_w: m.power_w - b.observed_power_w,
+                rel_error: (b.observed_power_w - m.power_w) / m.power_w,
+                z: (m.power_w - b.observed_power_w) / s,
+                torque_gap_nm: (m.power_w - b.observed_power_w) / omega,
+            }
+        })
+        .collect();
+    let chi2: f64 = rows.iter().map(|r| r.z * r.z).sum();
+    let gap: Vec<f64> = rows.iter().map(|r| r.gap_w).collect();
+    let f: Vec<f64> = rows.iter().map(|r| r.rev_per_s).collect();
+    let sim: Vec<f64> = rows.iter().map(|r| r.simulated_w).collect();
+    let omega: Vec<f64> = f.iter().map(|x| 2.0 * std::f64::consts::PI * x).collect();
+    let mut trends = Vec::new();
+    let mut push = |model: &str, cols: Vec<Vec<f64>>| {
+        let k = cols.len();
+        let (c, x2) = weighted_lsq(&cols, &gap, sigma);
+        let mut coef = c;
+        if model == "ratio" {
+            coef[0] += 1.0; // measured = (1 + c)·sim
+        }
+        trends.push(TrendFit { model: model.into(), coefficients: coef, chi2: x2, aicc: stats::aicc(x2, k, n) });
+    };
+    push("offset", vec![vec![1.0; n]]);
+    push("ratio", vec![sim.clone()]);
+    push("torque_offset", vec![omega.clone()]);
+    push("linear", vec![vec![1.0; n], f.clone()]);
+    trends.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
+    // trend of the relative gap with speed
+    let rel: Vec<f64> = rows.iter().map(|r| r.gap_w / r.measured_w).collect();
+    let rel_sigma: Vec<f64> = rows.iter().zip(sigma).map(|(r, s)| s / r.measured_w.abs().max(1e-12)).collect();
+    let (c, _) = weighted_lsq(&[vec![1.0; n], f.clone()], &rel, &rel_sigma);
+    let (slope, slope_z) = if n >= 3 {
+        // σ of the slope from the normal equations
+        let w: Vec<f64> = rel_sigma.iter().map(|s| 1.0 / (s * s)).collect();
+        let sw: f64 = w.iter().sum();
+        let swx: f64 = w.iter().zip(&f).map(|(w, x)| w * x).sum();
+        let swxx: f64 = w.iter().zip(&f).map(|(w, x)| w * x * x).sum();
+        let var = sw / (sw * swxx - swx * swx);
+        (c[1], c[1] / var.sqrt())
+    } else {
+        (0.0, 0.0)
+    };
+    let p = chi2_p_value(chi2, n);
+    let sign = if rel.iter().sum::<f64>() > 0.0 { "under" } else { "over" };
+    let trend = if slope_z.abs() < 2.0 {
+        "roughly constant in relative terms".to_string()
+    } else if (slope < 0.0) == (sign == "under") {
+        "fading with speed".to_string()
+    } else {
+        "growing with speed".to_string()
+    };
+    let reading = format!(
+        "the simulation {sign}estimates the measurement by {:.1} % on average; the relative gap is {trend} (slope {:+.3} per rev/s, z = {:+.1}); best trend model: {}",
+        100.0 * rel.iter().map(|r| r.abs()).sum::<f64>() / n as f64,
+        slope,
+        slope_z,
+        trends[0].model
+    );
+    Residuals { rows, chi2, p_value: p, trends, rel_gap_slope_per_rev_s: slope, rel_gap_slope_z: slope_z, reading }
+}
+
+/// Run the workflow on `scene` (the baseline model) against `o.measured`.
+pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunError> {
+    let started = Instant::now();
+    let library = EffectRegistry::default();
+    for name in &o.effects {
+        if library.get(name).is_none() {
+            return Err(RunError::Other(format!("--effects: unknown effect {name:?}; known: {}", library.names().join(", "))));
+        }
+    }
+    if !scene.file.effects.is_empty() {
+        return Err(RunError::Other(format!(
+            "{}: the baseline scene already switches effects on ({}); discover starts from the model without them",
+            scene.path.display(),
+            scene.file.effects.iter().map(|e| e.name.clone()).collect::<Vec<_>>().join(", ")
+        )));
+    }
+    let p = o.print;
+    let speeds: Vec<f64> = o.measured.iter().map(|m| m.rev_per_s).collect();
+    let n = speeds.len();
+    say(p, &format!("grist discover: scene {} against {} ({} speeds)", scene.file.name, o.measured_source, n));
+
+    // the shared bed, then baseline and probe runs (common random numbers)
+    ensure_bed(scene, &o.jobs, o.threads)?;
+    let bed = {
+        let mut ro = crate::protocol::RunOptions::from_scene(scene);
+        ro.cache_dir = o.jobs.cache_dir.clone();
+        let (sim, _, _) = crate::protocol::deposit_and_bond(scene, &crate::contact_laws::LawRegistry::default(), &ro)?;
+        crate::protocol::report::BedFacts::measure(scene, sim.world.resource::<crate::particles::ParticleCache>())
+    };
+    let mut candidates: Vec<Candidate> = o
+        .effects
+        .iter()
+        .map(|name| {
+            let e = library.get(name).expect("checked above");
+            Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement())
+        })
+        .collect();
+    let mut jobs: Vec<Job> = speeds.iter().map(|&s| Job { effects: vec![], rev_per_s: s }).collect();
+    for c in &candidates {
+        for v in c.probe_values() {
+            for &s in &speeds {
+                jobs.push(Job { effects: vec![EffectSpec { name: c.name.clone(), value: v }], rev_per_s: s });
+            }
+        }
+    }
+    say(p, &format!("running {} mixing simulations ({} in parallel, cached in {:?})", jobs.len(), o.jobs.parallel, o.jobs.cache_dir));
+    let points = run_jobs(scene, &jobs, &o.jobs)?;
+    let cached = points.iter().filter(|x| x.from_cache).count();
+    let base = &points[..n];
+    let mut k = n;
+    for c in candidates.iter_mut() {
+        for v in c.probe_values() {
+            let pr = &points[k..k + n];
+            k += n;
+            let delta: Vec<f64> = pr.iter().zip(base).map(|(a, b)| a.power_w - b.power_w).collect();
+            let dstd: Vec<f64> = pr
+                .iter()
+                .zip(base)
+                .map(|(a, b)| {
+                    let d: Vec<f64> = a.batch_means_w.iter().zip(&b.batch_means_w).map(|(x, y)| x - y).collect();
+                    stats::standard_error(&d)
+                })
+                .collect();
+            c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: dstd });
+        }
+    }
+
+    // step 1: audit
+    let audit = audit(scene, o, &bed, base);
+    say(p, "\n1. audit");
+    for f in &audit.findings {
+        say(p, &format!("   - {f}"));
+    }
+
+    // step 2: residuals
+    let sigma: Vec<f64> = o.measured.iter().zip(base).map(|(m, b)| (m.std_w * m.std_w + b.std_err_w * b.std_err_w).sqrt()).collect();
+    let res = residuals(&o.measured, base, &sigma);
+    say(p, "\n2. residuals (σ = measurement ⊕ simulation noise)");
+    say(p, "   rev/s | measured W | simulated W | gap W | rel. error | z | torque gap N·m");
+    for r in &res.rows {
+        say(
+            p,
+            &format!(
+                "   {:5.2} | {:8.2} ± {:5.2}{} | {:8.2} ± {:5.2} | {:+7.2} | {:+6.1} % | {:+5.1} | {:+.3}",
+                r.rev_per_s,
+                r.measured_w,
+                r.measured_std_w,
+                if r.std_assumed { "*" } else { " " },
+                r.simulated_w,
+                r.sim_std_err_w,
+                r.gap_w,
+                r.rel_error * 100.0,
+                r.z,
+                r.torque_gap_nm
+            ),
+        );
+    }
+    say(p, &format!("   χ² = {:.2} for {n} speeds, p = {:.3e}", res.chi2, res.p_value));
+    say(p, &format!("   trends (best first): {}", res.trends.iter().map(|t| format!("{} AICc {:.1}", t.model, t.aicc)).collect::<Vec<_>>().join(", ")));
+    say(p, &format!("   {}", res.reading));
+
+    // steps 3-5
+    let pb = Problem {
+        omega_rad_per_s: speeds.iter().map(|s| 2.0 * std::f64::consts::PI * s).collect(),
+        measured_w: o.measured.iter().map(|m| m.power_w).collect(),
+        sigma_w: sigma.clone(),
+        baseline_w: base.iter().map(|b| b.power_w).collect(),
+        candidates: candidates.clone(),
+    };
+    say(p, "\n3-4. candidates and signatures (ΔP at the reference value, W; z = ΔP/σ)");
+    for (ci, c) in candidates.iter().enumerate() {
+        let pred = pb.predict(&[(ci, c.reference)]);
+        let sig: Vec<String> =
+            (0..n).map(|i| format!("{:+.2} ({:+.1})", pred[i] - pb.baseline_w[i], (pred[i] - pb.baseline_w[i]) / sigma[i])).collect();
+        say(p, &format!("   {:<19} {} = {} {}: {}", c.name, c.param_name, c.reference, c.unit, sig.join(" ")));
+    }
+    let col = collinearity(&pb);
+    for c in col.iter().filter(|c| !c.separable) {
+        say(p, &format!("   not separable with these data: {} ~ {} (|cos| = {:.3}); to separate them measure — {}", c.a, c.b, c.cosine, c.advice));
+    }
+    let (models, verdict) = select(&pb);
+    say(p, "\n5. fits (best AICc first)");
+    let mut order: Vec<&ModelScore> = models.iter().collect();
+    order.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
+    say(p, "   model | values | χ² | p | AICc | LOSO RMS z | LOSO mean |rel err|");
+    for m in order.iter().take(12) {
+        let vals = m.effects.iter().map(|e| format!("{}={:.3}±{:.3}{}", e.param_name, e.value, e.std, if e.at_bound { "(bound)" } else { "" })).collect::<Vec<_>>().join(" ");
+        say(
+            p,
+            &format!(
+                "   {:<40} | {} | {:.2} | {:.3} | {:.1} | {:.2} | {:.1} %",
+                m.label,
+                vals,
+                m.chi2,
+                m.p_value,
+                m.aicc,
+                m.loso_rms_z,
+                m.loso_mean_abs_rel_error * 100.0
+            ),
+        );
+    }
+    say(p, &format!("\nverdict: {:?} {}", verdict.kind, verdict.models.join(" | ")));
+    say(p, &format!("   {}", verdict.reason));
+    if let Some(a) = &verdict.advice {
+        say(p, &format!("   to separate them: {a}"));
+    }
+
+    // step 6: add the named (or dominant partial) effect and run it with a new seed
+    let chosen: Option<&ModelScore> = match verdict.kind {
+        VerdictKind::Named | VerdictKind::Partial | VerdictKind::Ambiguous => models.iter().find(|m| Some(&m.label) == verdict.models.first()),
+        _ => None,
+    };
+    let corrected_effects: Vec<EffectSpec> = chosen
+        .map(|m| m.effects.iter().map(|e| EffectSpec { name: e.name.clone(), value: round_sig(e.value, 4) }).collect())
+        .unwrap_or_default();
+    std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
+    let mut table = Vec::new();
+    let mean_base = o.measured.iter().zip(base).map(|(m, b)| ((b.observed_power_w - m.power_w) / m.power_w).abs()).sum::<f64>() / n as f64;
+    let mut mean_corr = None;
+    let mut corrected_seed = None;
+    let mut sims_run = points.len() - cached;
+    let mut sims_cached = cached;
+    if !corrected_effects.is_empty() {
+        let seed = o.corrected_seed.unwrap_or(scene.file.seed + 1);
+        corrected_seed = Some(seed);
+        let mut corrected = with_effects(scene, &corrected_effects);
+        corrected.file.seed = seed;
+        let path = o.out_dir.join("corrected.ron");
+        write_scene(&corrected, &path, scene, &verdict)?;
+        say(p, &format!("\n6. wrote {} (effects {}; seed {seed})", path.display(), describe_effects(&corrected_effects)));
+        if o.run_corrected {
+            ensure_bed(&corrected, &o.jobs, o.threads)?;
+            let cjobs: Vec<Job> = speeds.iter().map(|&s| Job { effects: corrected_effects.clone(), rev_per_s: s }).collect();
+            let cp = run_jobs(&with_effects(&corrected, &[]), &cjobs, &o.jobs)?;
+            sims_cached += cp.iter().filter(|x| x.from_cache).count();
+            sims_run += cp.iter().filter(|x| !x.from_cache).count();
+            // observation effects of the corrected scene apply to its shaft power
+            for ((m, b), c) in o.measured.iter().zip(base).zip(&cp) {
+                let corr = crate::effects::observed_power_w(&corrected, &library, c.power_w, c.torque_nm);
+                table.push(CorrectedRow {
+                    rev_per_s: m.rev_per_s,
+                    measured_w: m.power_w,
+                    baseline_w: b.observed_power_w,
+                    corrected_w: corr,
+                    rel_error_baseline: (b.observed_power_w - m.power_w) / m.power_w,
+                    rel_error_corrected: (corr - m.power_w) / m.power_w,
+                });
+            }
+            mean_corr = Some(table.iter().map(|r| r.rel_error_corrected.abs()).sum::<f64>() / n as f64);
+            say(p, "   speed | measured | baseline | corrected | rel. error baseline | rel. error corrected");
+            for r in &table {
+                say(
+                    p,
+                    &format!(
+                        "   {:5.2} | {:8.2} | {:8.2} | {:9.2} | {:+18.1} % | {:+19.1} %",
+                        r.rev_per_s,
+                        r.measured_w,
+                        r.baseline_w,
+                        r.corrected_w,
+                        r.rel_error_baseline * 100.0,
+                        r.rel_error_corrected * 100.0
+                    ),
+                );
+            }
+            say(p, &format!("   mean |rel. error|: baseline {:.1} % → corrected {:.1} %", mean_base * 100.0, mean_corr.unwrap() * 100.0));
+        }
+    } else {
+        say(p, &format!("\n6. nothing to add (verdict {:?}); mean |rel. error| of the baseline {:.1} %", verdict.kind, mean_base * 100.0));
+    }
+    let d = Discovery {
+        scene: scene.file.name.clone(),
+        measured_source: o.measured_source.clone(),
+        audit,
+        residuals: res,
+        candidates,
+        collinearity: col,
+        models,
+        verdict,
+        corrected_effects,
+        corrected_seed,
+        table,
+        mean_abs_rel_error_baseline: mean_base,
+        mean_abs_rel_error_corrected: mean_corr,
+        simulations_run: sims_run,
+        simulations_cached: sims_cached,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&d).map_err(|e| RunError::Other(format!("cannot encode discovery: {e}")))?;
+    write_atomic(&o.out_dir.join("discovery.json"), json.as_bytes()).map_err(RunError::Other)?;
+    match plot::power_plot(&d, &o.out_dir) {
+        Ok(files) => say(p, &format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "))),
+        Err(e) => tracing::warn!("plot not written: {e}"),
+    }
+    say(p, &format!("wrote {}/discovery.json ({} simulations run, {} from cache, {:.0} s)", o.out_dir.display(), d.simulations_run, d.simulations_cached, d.wall_time_s));
+    Ok(d)
+}
+
+fn round_sig(v: f64, digits: i32) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
+fn describe_effects(e: &[EffectSpec]) -> String {
+    e.iter().map(|x| format!("{} = {}", x.name, x.value)).collect::<Vec<_>>().join(", ")
+}
+
+fn write_scene(scene: &Scene, path: &Path, from: &Scene, verdict: &Verdict) -> Result<(), RunError> {
+    let body = ron::ser::to_string_pretty(&scene.file, ron::ser::PrettyConfig::default().struct_names(true))
+        .map_err(|e| RunError::Other(format!("cannot write scene: {e}")))?;
+    let text = format!(
+        "// Written by `grist discover`: {} plus the effect(s) the workflow chose ({:?}: {}), with a new seed.\n{body}\n",
+        from.path.display(),
+        verdict.kind,
+        verdict.models.join(" | ")
+    );
+    write_atomic(path, text.as_bytes()).map_err(RunError::Other)
+}
+
+/// Options of `grist twin`.
+#[derive(Clone, Debug)]
+pub struct TwinOptions {
+    pub hide: Vec<EffectSpec>,
+    /// Relative σ of the Gaussian measurement noise.
+    pub noise_rel: f64,
+    pub seed: u64,
+    pub speeds: Vec<f64>,
+    pub jobs: JobOptions,
+    pub threads: Option<usize>,
+    pub out_dir: PathBuf,
+}
+
+/// Synthetic measurements: the scene with hidden effects, plus seeded Gaussian noise. Returns the points
+/// written to `out_dir/measured.csv` (σ = noise_rel · P, floored at 0.05 W).
+pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunError> {
+    let library = EffectRegistry::default();
+    let mut probe = with_effects(scene, &o.hide);
+    probe.path = scene.path.clone();
+    if let Some(e) = probe.validate(&crate::contact_laws::LawRegistry::default()).into_iter().next() {
+        return Err(RunError::Other(format!("--hide: {e}")));
+    }
+    if !(o.noise_rel.is_finite() && o.noise_rel >= 0.0) {
+        return Err(RunError::Other(format!("--noise: must be >= 0, got {}", o.noise_rel)));
+    }
+    ensure_bed(scene, &o.jobs, o.threads)?;
+    let engine: Vec<EffectSpec> = o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
+    let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job { effects: engine.clone(), rev_per_s: s }).collect();
+    let pts = run_jobs(scene, &jobs, &o.jobs)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(o.seed);
+    let std_normal = Normal::new(0.0, 1.0).expect("unit normal");
+    let out: Vec<MeasuredPoint> = pts
+        .iter()
+        .map(|x| {
+            let truth = crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm);
+            let sd = (o.noise_rel * truth.abs()).max(0.05);
+            let noisy = truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 };
+            MeasuredPoint { rev_per_s: x.rev_per_s, power_w: noisy, std_w: sd, std_assumed: false }
+        })
+        .collect();
+    std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
+    write_atomic(&o.out_dir.join("measured.csv"), measured::to_csv(&out).as_bytes()).map_err(RunError::Other)?;
+    let truth = serde_json::json!({
+        "scene": scene.file.name,
+        "hidden": o.hide,
+        "noise_rel": o.noise_rel,
+        "noise_seed": o.seed,
+        "spinup_revs": o.jobs.spinup_revs,
+        "measure_revs": o.jobs.measure_revs,
+        "noise_free_power_w": pts.iter().map(|x| crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm)).collect::<Vec<_>>(),
+    });
+    write_atomic(&o.out_dir.join("truth.json"), serde_json::to_string_pretty(&truth).expect("json").as_bytes()).map_err(RunError::Other)?;
+    Ok(out)
+}

@@ -1,0 +1,137 @@
+//! Simulation jobs of the workflow: one (effects, speed) mixing run from the shared cached bed, run in
+//! parallel (one thread per job, independent simulations) and cached by a key of everything that
+//! determines the result.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::stats::{batch_means, standard_error};
+use crate::contact_laws::LawRegistry;
+use crate::protocol::run::fnv1a;
+use crate::protocol::{RunError, RunOptions, SpeedResult, bed_key, deposit_and_bond, mix_at};
+use crate::scene::Scene;
+use crate::scene::schema::EffectSpec;
+
+/// Batches of the measuring interval used for the standard error of the mean power.
+pub const BATCHES: usize = 5;
+
+/// What one mixing run gives the workflow.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SimPoint {
+    pub rev_per_s: f64,
+    /// Simulated shaft power \[W\].
+    pub power_w: f64,
+    /// Reported power (observation effects of the run's scene applied) \[W\].
+    pub observed_power_w: f64,
+    /// Mean torque of the particles on the agitator \[N·m\] (negative: resisting).
+    pub torque_nm: f64,
+    /// Power means of [`BATCHES`] consecutive batches of the measuring interval \[W\].
+    pub batch_means_w: Vec<f64>,
+    /// Standard error of the mean from the batch means \[W\].
+    pub std_err_w: f64,
+    pub wall_time_s: f64,
+    pub from_cache: bool,
+}
+
+impl SimPoint {
+    pub fn from_result(r: &SpeedResult) -> Self {
+        let omega = 2.0 * std::f64::consts::PI * r.rev_per_s;
+        let samples: Vec<f64> = r.torque_trace.iter().map(|(_, t)| -omega * t).collect();
+        let b = batch_means(&samples, BATCHES);
+        Self {
+            rev_per_s: r.rev_per_s,
+            power_w: r.power_w,
+            observed_power_w: r.observed_power_w,
+            torque_nm: r.torque_nm,
+            std_err_w: standard_error(&b),
+            batch_means_w: b,
+            wall_time_s: r.wall_time_s,
+            from_cache: false,
+        }
+    }
+}
+
+/// One job: the scene with these effects, at one speed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Job {
+    pub effects: Vec<EffectSpec>,
+    pub rev_per_s: f64,
+}
+
+/// How jobs run.
+#[derive(Clone, Debug)]
+pub struct JobOptions {
+    pub spinup_revs: f64,
+    pub measure_revs: f64,
+    /// Beds and run results are cached here (None: nothing cached).
+    pub cache_dir: Option<PathBuf>,
+    /// Independent simulations at once (each on one thread).
+    pub parallel: usize,
+}
+
+/// The scene with its effects replaced by `effects`.
+pub fn with_effects(scene: &Scene, effects: &[EffectSpec]) -> Scene {
+    let mut s = scene.clone();
+    s.file.effects = effects.to_vec();
+    s
+}
+
+fn job_key(scene: &Scene, job: &Job, o: &JobOptions) -> u64 {
+    let parts = (bed_key(scene), &job.effects, job.rev_per_s.to_bits(), o.spinup_revs.to_bits(), o.measure_revs.to_bits(), &scene.file.mixing);
+    fnv1a(ron::to_string(&parts).expect("job parts serialise").as_bytes())
+}
+
+fn cached_path(dir: &Path, key: u64) -> PathBuf {
+    dir.join("runs").join(format!("run-{key:016x}.json"))
+}
+
+/// Deposit (or load) the scene's bed once, so parallel jobs all find it in the cache.
+pub fn ensure_bed(scene: &Scene, o: &JobOptions, threads: Option<usize>) -> Result<crate::protocol::DepositionStats, RunError> {
+    let mut ro = RunOptions::from_scene(scene);
+    ro.cache_dir = o.cache_dir.clone();
+    ro.threads = threads;
+    let (_, _, stats) = deposit_and_bond(&with_effects(scene, &[]), &LawRegistry::default(), &ro)?;
+    Ok(stats)
+}
+
+fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunError> {
+    let key = job_key(scene, job, o);
+    if let Some(dir) = &o.cache_dir {
+        let path = cached_path(dir, key);
+        if let Ok(text) = std::fs::read_to_string(&path)
+            && let Ok(mut p) = serde_json::from_str::<SimPoint>(&text)
+        {
+            p.from_cache = true;
+            return Ok(p);
+        }
+    }
+    let variant = with_effects(scene, &job.effects);
+    let mut ro = RunOptions::from_scene(&variant);
+    ro.cache_dir = o.cache_dir.clone();
+    ro.threads = Some(1);
+    ro.spinup_revs = o.spinup_revs;
+    ro.measure_revs = o.measure_revs;
+    let (mut sim, snap, _) = deposit_and_bond(&variant, &LawRegistry::default(), &ro)?;
+    let r = mix_at(&mut sim, &variant, &snap, job.rev_per_s, &ro)?;
+    let p = SimPoint::from_result(&r);
+    if let Some(dir) = &o.cache_dir {
+        let path = cached_path(dir, key);
+        let _ = std::fs::create_dir_all(path.parent().expect("runs dir"));
+        let json = serde_json::to_string(&p).expect("sim point serialises");
+        if let Err(e) = crate::protocol::report::write_atomic(&path, json.as_bytes()) {
+            tracing::warn!("could not cache run: {e}");
+        }
+    }
+    Ok(p)
+}
+
+/// Run all jobs (in parallel, results in job order).
+pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPoint>, RunError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(o.parallel.max(1))
+        .build()
+        .map_err(|e| RunError::Other(format!("cannot start job threads: {e}")))?;
+    pool.install(|| jobs.par_iter().with_max_len(1).map(|j| run_job(scene, j, o)).collect())
+}

@@ -1,0 +1,197 @@
+//! The fast analytic tier: a cheap surrogate of power vs speed with the effects' signatures, used to
+//! exercise steps 2–5 (residuals, signatures, fit, verdict) over hundreds of noise draws in seconds and
+//! report the confusion matrix truth × verdict.
+//!
+//! Surrogate shaft power (a Coulomb-friction torque plus a collisional term, the two mechanisms of a
+//! paddle mixer):
+//!
+//!   P(ω) = T_f ω + C ω³ + T_cap ω,   reported P_rep = P + c_cu T²   (T = P/ω)
+//!   T_f = a f (1 + 8 μ_r)(0.7 + 0.3 μ_w/μ_w0),   C = b f (1 + 2(1 − e)),   T_cap = 0.08 a Bo / (1 + ω/ω_c)
+//!
+//! with a = 2.436 N·m and b = 0.02566 W s³ (fitted to the drum's baseline, 8.3 W at 0.48 rev/s and
+//! 48.7 W at 1.58 rev/s), ω_c = 4 rad/s, f the density factor. So: density scales everything (constant
+//! ratio), rolling resistance and wall friction add a torque offset (power ∝ ω), restitution adds to the
+//! collisional term (grows as ω³), liquid bridges a torque that fades with speed, drive losses a term in
+//! T² (relative gap fading with speed). Rolling resistance and wall friction have the same shape here by
+//! construction: the matrix must show them as ambiguous, never as a confident wrong name.
+
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::fit::{Candidate, Probe, Problem, VerdictKind, select};
+use crate::effects::EffectRegistry;
+
+const A_NM: f64 = 2.436;
+const B_WS3: f64 = 0.02566;
+const OMEGA_C: f64 = 4.0;
+
+/// The paper's five measured speeds \[rev/s\].
+pub const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
+
+/// Surrogate reported power at ω with the given effect values (others off).
+pub fn power_w(omega: f64, set: &[(&str, f64)]) -> f64 {
+    let get = |n: &str, off: f64| set.iter().find(|(k, _)| *k == n).map(|(_, v)| *v).unwrap_or(off);
+    let mu_w0 = 40.1f64.to_radians().tan();
+    let (mu_r, f, e, bo, mu_w, c) =
+        (get("rolling_resistance", 0.0), get("density_scale", 1.0), get("restitution", 1.0), get("capillary_cohesion", 0.0), get("wall_friction", mu_w0), get("drive_losses", 0.0));
+    let t_f = A_NM * f * (1.0 + 8.0 * mu_r) * (0.7 + 0.3 * mu_w / mu_w0);
+    let cc = B_WS3 * f * (1.0 + 2.0 * (1.0 - e));
+    let t_cap = 0.08 * A_NM * bo / (1.0 + omega / OMEGA_C);
+    let p = t_f * omega + cc * omega.powi(3) + t_cap * omega;
+    let t = p / omega;
+    p + c * t * t
+}
+
+/// The surrogate's problem: the library's candidates with analytic "probe runs".
+pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Problem {
+    let reg = EffectRegistry::default();
+    let omega: Vec<f64> = SPEEDS.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+    let base: Vec<f64> = omega.iter().map(|&w| power_w(w, &[])).collect();
+    let candidates = library
+        .iter()
+        .map(|name| {
+            let e = reg.get(name).expect("library effect");
+            let mut c = Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement());
+            for v in c.probe_values() {
+                let delta: Vec<f64> = omega.iter().zip(&base).map(|(&w, b)| power_w(w, &[(e.name(), v)]) - b).collect();
+                c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()] });
+            }
+            c
+        })
+        .collect();
+    Problem { omega_rad_per_s: omega, measured_w, sigma_w, baseline_w: base, candidates }
+}
+
+/// How the verdict of one draw relates to the truth.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    NoDiscrepancy,
+    /// Named, and the named model contains the hidden effect.
+    NamedRight,
+    NamedWrong,
+    /// Ambiguous, one of the two contains the hidden effect.
+    AmbiguousRight,
+    AmbiguousWrong,
+    PartialRight,
+    PartialWrong,
+    None,
+}
+
+/// One row of the confusion matrix.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ConfusionRow {
+    /// Hidden effect (`none` for the null) and its value.
+    pub truth: String,
+    pub value: f64,
+    pub draws: usize,
+    /// Counts in [`Outcome`] order.
+    pub counts: Vec<(Outcome, usize)>,
+    /// Of the `NamedRight` draws, the fraction whose value is within 25 % of the truth (relative to
+    /// |truth − off|).
+    pub value_within_25pct: f64,
+}
+
+impl ConfusionRow {
+    pub fn count(&self, o: Outcome) -> usize {
+        self.counts.iter().find(|(k, _)| *k == o).map(|(_, n)| *n).unwrap_or(0)
+    }
+}
+
+/// The hidden values of the analytic tier: each makes a clear gap (≥ ~25 % somewhere).
+pub const TRUTHS: [(&str, f64); 7] = [
+    ("none", 0.0),
+    ("rolling_resistance", 0.06),
+    ("density_scale", 1.6),
+    ("restitution", 0.5),
+    ("capillary_cohesion", 8.0),
+    ("wall_friction", 0.3),
+    ("drive_losses", 1.0),
+];
+
+/// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`.
+pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str]) -> Vec<ConfusionRow> {
+    let reg = EffectRegistry::default();
+    TRUTHS
+        .iter()
+        .enumerate()
+        .map(|(t, &(truth, value))| {
+            let omega: Vec<f64> = SPEEDS.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+            let set: Vec<(&str, f64)> = if truth == "none" { vec![] } else { vec![(truth, value)] };
+            let clean: Vec<f64> = omega.iter().map(|&w| power_w(w, &set)).collect();
+            let results: Vec<(Outcome, Option<f64>)> = (0..draws)
+                .into_par_iter()
+                .map(|d| {
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ ((t as u64) << 32) ^ d as u64);
+                    let n01 = Normal::new(0.0, 1.0).expect("unit normal");
+                    let sigma: Vec<f64> = clean.iter().map(|p| noise_rel * p + 0.05).collect();
+                    let meas: Vec<f64> = clean.iter().zip(&sigma).map(|(p, s)| p + s * n01.sample(&mut rng)).collect();
+                    let pb = problem(meas, sigma, library);
+                    let (models, v) = select(&pb);
+                    let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
+                    let first = v.models.first().map(|s| s.as_str()).unwrap_or("");
+                    let outcome = match v.kind {
+                        VerdictKind::NoDiscrepancy => Outcome::NoDiscrepancy,
+                        VerdictKind::Named if has(first) => Outcome::NamedRight,
+                        VerdictKind::Named => Outcome::NamedWrong,
+                        VerdictKind::Ambiguous if v.models.iter().any(|m| has(m)) => Outcome::AmbiguousRight,
+                        VerdictKind::Ambiguous => Outcome::AmbiguousWrong,
+                        VerdictKind::Partial if has(first) => Outcome::PartialRight,
+                        VerdictKind::Partial => Outcome::PartialWrong,
+                        VerdictKind::None => Outcome::None,
+                    };
+                    let fitted = (outcome == Outcome::NamedRight)
+                        .then(|| models.iter().find(|m| m.label == first).and_then(|m| m.effects.iter().find(|e| e.name == truth)).map(|e| e.value))
+                        .flatten();
+                    (outcome, fitted)
+                })
+                .collect();
+            let all = [
+                Outcome::NoDiscrepancy,
+                Outcome::NamedRight,
+                Outcome::NamedWrong,
+                Outcome::AmbiguousRight,
+                Outcome::AmbiguousWrong,
+                Outcome::PartialRight,
+                Outcome::PartialWrong,
+                Outcome::None,
+            ];
+            let counts = all.iter().map(|&o| (o, results.iter().filter(|r| r.0 == o).count())).collect();
+            let off = reg.get(truth).map(|e| e.param().off).unwrap_or(0.0);
+            let named: Vec<f64> = results.iter().filter_map(|r| r.1).collect();
+            let within = named.iter().filter(|v| (*v - value).abs() <= 0.25 * (value - off).abs()).count();
+            ConfusionRow {
+                truth: truth.to_string(),
+                value,
+                draws,
+                counts,
+                value_within_25pct: if named.is_empty() { 0.0 } else { within as f64 / named.len() as f64 },
+            }
+        })
+        .collect()
+}
+
+/// The matrix as a printable table.
+pub fn format_confusion(rows: &[ConfusionRow]) -> String {
+    let mut s = String::from(
+        "truth (value)              | no_disc | named ok | named WRONG | ambig ok | ambig wrong | partial ok | partial wrong | none | value ±25 %\n",
+    );
+    for r in rows {
+        s += &format!(
+            "{:<26} | {:7} | {:8} | {:11} | {:8} | {:11} | {:10} | {:13} | {:4} | {:5.0} %\n",
+            format!("{} ({})", r.truth, r.value),
+            r.count(Outcome::NoDiscrepancy),
+            r.count(Outcome::NamedRight),
+            r.count(Outcome::NamedWrong),
+            r.count(Outcome::AmbiguousRight),
+            r.count(Outcome::AmbiguousWrong),
+            r.count(Outcome::PartialRight),
+            r.count(Outcome::PartialWrong),
+            r.count(Outcome::None),
+            100.0 * r.value_within_25pct
+        );
+    }
+    s
+}
