@@ -27,6 +27,12 @@ pub enum Command {
     Run(RunArgs),
     /// Whole-run benchmark: particle-steps per second of the mixing phase at each thread count.
     Bench(BenchArgs),
+    /// Discrepancy workflow: audit, residuals, effect signatures, fits, verdict, corrected run.
+    Discover(DiscoverArgs),
+    /// Synthetic measurements with hidden effects (a twin experiment for `discover`).
+    Twin(TwinArgs),
+    /// The fast analytic tier of the workflow: confusion matrix (truth × verdict) over noise draws.
+    Surrogate(SurrogateArgs),
     /// Validate a scene and print derived quantities and warnings.
     Check {
         /// Scene file (RON).
@@ -69,6 +75,96 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
+/// Run-length and cache flags shared by `discover` and `twin`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct WorkflowRunArgs {
+    /// Revolutions at speed before measuring (default: the scene's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub spinup_revs: Option<f64>,
+    /// Revolutions measured per speed (default: the scene's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub measure_revs: Option<f64>,
+    /// Independent simulations run at once, one thread each (default: all cores).
+    #[arg(long)]
+    pub parallel: Option<usize>,
+    /// Threads of the one-off deposition runs (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Folder of cached beds and runs.
+    #[arg(long, default_value = ".grist_cache")]
+    pub cache_dir: PathBuf,
+    /// Do not read or write the cache.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+/// Arguments of `grist discover`.
+#[derive(clap::Args, Debug)]
+pub struct DiscoverArgs {
+    /// Baseline scene file (RON), without effects.
+    pub scene: PathBuf,
+    /// Measurements: CSV `rev_per_s,power_w[,power_std_w]` (default: the scene's `experiment` block).
+    #[arg(long)]
+    pub measured: Option<PathBuf>,
+    /// Candidate effects, comma-separated (default: the whole library).
+    #[arg(long, value_delimiter = ',')]
+    pub effects: Option<Vec<String>>,
+    /// Output folder for discovery.json, corrected.ron, power.svg/png.
+    #[arg(long, default_value = "out/discover")]
+    pub out: PathBuf,
+    /// Write corrected.ron but do not run it.
+    #[arg(long)]
+    pub no_corrected_run: bool,
+    /// Seed of the corrected run's bed (default: scene seed + 1).
+    #[arg(long)]
+    pub corrected_seed: Option<u64>,
+    #[command(flatten)]
+    pub run: WorkflowRunArgs,
+}
+
+/// Arguments of `grist twin`.
+#[derive(clap::Args, Debug)]
+pub struct TwinArgs {
+    /// Scene file (RON) of the model the effects are hidden in.
+    pub scene: PathBuf,
+    /// Hidden effects, `EFFECT=VALUE[,EFFECT=VALUE]`; empty (`--hide ''`) hides nothing.
+    #[arg(long)]
+    pub hide: String,
+    /// Relative σ of the Gaussian measurement noise.
+    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
+    pub noise: f64,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Speeds in rev/s (default: the scene's experiment speeds, else its mixing speeds).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub speeds: Option<Vec<f64>>,
+    /// Output folder for measured.csv and truth.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub run: WorkflowRunArgs,
+}
+
+/// Arguments of `grist surrogate`.
+#[derive(clap::Args, Debug)]
+pub struct SurrogateArgs {
+    /// Noise draws per hidden effect.
+    #[arg(long, default_value_t = 200)]
+    pub draws: usize,
+    /// Relative measurement noise σ.
+    #[arg(long, default_value_t = 0.03)]
+    pub noise: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Candidate effects, comma-separated (default: the whole library).
+    #[arg(long, value_delimiter = ',')]
+    pub effects: Option<Vec<String>>,
+    /// Write the matrix as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
 /// Arguments of `grist bench`.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
@@ -100,7 +196,129 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
         Command::Run(args) => run(args).map_err(|e| e.to_string()),
         Command::Check { scene } => check(&scene),
         Command::Bench(args) => bench(args).map_err(|e| e.to_string()),
+        Command::Discover(args) => discover(args).map_err(|e| e.to_string()),
+        Command::Twin(args) => twin(args).map_err(|e| e.to_string()),
+        Command::Surrogate(args) => surrogate(args),
     }
+}
+
+fn job_options(scene: &Scene, a: &WorkflowRunArgs) -> Result<crate::discovery::runs::JobOptions, RunError> {
+    let m = &scene.file.mixing;
+    let spinup = a.spinup_revs.unwrap_or(m.spinup_revs);
+    let measure = a.measure_revs.unwrap_or(m.measure_revs);
+    if !(spinup.is_finite() && spinup >= 0.0) {
+        return Err(bad_flag("--spinup-revs", format!("must be >= 0, got {spinup}")));
+    }
+    if !(measure.is_finite() && measure > 0.0) {
+        return Err(bad_flag("--measure-revs", format!("must be > 0, got {measure}")));
+    }
+    if a.parallel == Some(0) {
+        return Err(bad_flag("--parallel", "must be at least 1".into()));
+    }
+    if a.threads == Some(0) {
+        return Err(bad_flag("--threads", "must be at least 1".into()));
+    }
+    Ok(crate::discovery::runs::JobOptions {
+        spinup_revs: spinup,
+        measure_revs: measure,
+        cache_dir: if a.no_cache { None } else { Some(a.cache_dir.clone()) },
+        parallel: a.parallel.unwrap_or_else(rayon::current_num_threads),
+    })
+}
+
+fn library_subset(effects: &Option<Vec<String>>) -> Result<Vec<String>, RunError> {
+    let lib = crate::effects::EffectRegistry::default();
+    match effects {
+        None => Ok(lib.names().iter().map(|s| s.to_string()).collect()),
+        Some(v) => {
+            let v: Vec<String> = v.iter().map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+            if v.is_empty() {
+                return Err(bad_flag("--effects", "no effects given".into()));
+            }
+            for n in &v {
+                if lib.get(n).is_none() {
+                    return Err(bad_flag("--effects", format!("unknown effect {n:?}; known: {}", lib.names().join(", "))));
+                }
+            }
+            Ok(v)
+        }
+    }
+}
+
+fn discover(args: DiscoverArgs) -> Result<(), RunError> {
+    let scene = load_scene(&args.scene)?;
+    let jobs = job_options(&scene, &args.run)?;
+    let effects = library_subset(&args.effects)?;
+    let (measured, source) = match &args.measured {
+        Some(p) => (crate::discovery::measured::read_csv(p).map_err(RunError::Other)?, p.display().to_string()),
+        None => (crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?, format!("{} experiment block", args.scene.display())),
+    };
+    let opts = crate::discovery::DiscoverOptions {
+        measured,
+        measured_source: source,
+        effects,
+        jobs,
+        threads: args.run.threads,
+        out_dir: args.out.clone(),
+        run_corrected: !args.no_corrected_run,
+        corrected_seed: args.corrected_seed,
+        print: true,
+    };
+    crate::discovery::discover(&scene, &opts)?;
+    Ok(())
+}
+
+/// Parse `EFFECT=VALUE[,EFFECT=VALUE]`.
+pub fn parse_hide(s: &str) -> Result<Vec<crate::scene::schema::EffectSpec>, String> {
+    let mut out = Vec::new();
+    for item in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+        let (name, value) = item.split_once('=').ok_or_else(|| format!("--hide: expected EFFECT=VALUE, got {item:?}"))?;
+        let value: f64 = value.trim().parse().map_err(|_| format!("--hide: {name}: {value:?} is not a number"))?;
+        out.push(crate::scene::schema::EffectSpec { name: name.trim().to_string(), value });
+    }
+    Ok(out)
+}
+
+fn twin(args: TwinArgs) -> Result<(), RunError> {
+    let scene = load_scene(&args.scene)?;
+    let jobs = job_options(&scene, &args.run)?;
+    let hide = parse_hide(&args.hide).map_err(RunError::Other)?;
+    let speeds = match args.speeds {
+        Some(s) => s,
+        None => match &scene.file.experiment {
+            Some(e) => e.points.iter().map(|p| p.rev_per_s).collect(),
+            None => scene.file.mixing.speeds_rev_per_s.clone(),
+        },
+    };
+    for s in &speeds {
+        if !(s.is_finite() && *s > 0.0) {
+            return Err(bad_flag("--speeds", format!("speeds must be finite and > 0 rev/s, got {s}")));
+        }
+    }
+    let opts = crate::discovery::TwinOptions { hide, noise_rel: args.noise, seed: args.seed, speeds, jobs, threads: args.run.threads, out_dir: args.out.clone() };
+    let pts = crate::discovery::twin(&scene, &opts)?;
+    println!("rev/s | synthetic power W | σ W");
+    for p in &pts {
+        println!("{:5.2} | {:8.3} | {:.3}", p.rev_per_s, p.power_w, p.std_w);
+    }
+    println!("wrote {}/measured.csv and {}/truth.json", args.out.display(), args.out.display());
+    Ok(())
+}
+
+fn surrogate(args: SurrogateArgs) -> Result<(), String> {
+    let lib = library_subset(&args.effects).map_err(|e| e.to_string())?;
+    if !(args.noise.is_finite() && args.noise > 0.0) {
+        return Err(format!("--noise: must be > 0, got {}", args.noise));
+    }
+    let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
+    let t0 = std::time::Instant::now();
+    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names);
+    print!("{}", crate::discovery::surrogate::format_confusion(&rows));
+    println!("{} draws per truth, noise {} %, library {}: {:.1} s", args.draws, args.noise * 100.0, names.join(","), t0.elapsed().as_secs_f64());
+    if let Some(p) = &args.json {
+        crate::protocol::report::write_atomic(p, serde_json::to_string_pretty(&rows).expect("json").as_bytes())?;
+    }
+    Ok(())
 }
 
 fn bad_flag(flag: &str, msg: String) -> RunError {

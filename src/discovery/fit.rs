@@ -86,16 +86,18 @@ impl Candidate {
 
     /// ΔP at speed i for value θ (Lagrange quadratic through the off point and the probes).
     pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
-        let mut xs = vec![self.off];
-        let mut ys = vec![0.0];
-        for p in &self.probes {
-            xs.push(p.value);
-            ys.push(p.delta_w[i]);
+        const MAX: usize = 4;
+        let (mut xs, mut ys) = ([0.0; MAX], [0.0; MAX]);
+        xs[0] = self.off;
+        let m = 1 + self.probes.len().min(MAX - 1);
+        for (k, p) in self.probes.iter().take(MAX - 1).enumerate() {
+            xs[k + 1] = p.value;
+            ys[k + 1] = p.delta_w[i];
         }
         let mut s = 0.0;
-        for a in 0..xs.len() {
+        for a in 0..m {
             let mut l = 1.0;
-            for b in 0..xs.len() {
+            for b in 0..m {
                 if a != b {
                     l *= (theta - xs[b]) / (xs[a] - xs[b]);
                 }
@@ -163,8 +165,8 @@ impl Problem {
 
 /// Observation effects by name (the library's formulas, so the fit needs no registry).
 fn observe(name: &str, value: f64, power_w: f64, torque_nm: f64) -> f64 {
-    let reg = crate::effects::EffectRegistry::default();
-    match reg.get(name) {
+    static LIBRARY: std::sync::OnceLock<crate::effects::EffectRegistry> = std::sync::OnceLock::new();
+    match LIBRARY.get_or_init(crate::effects::EffectRegistry::default).get(name) {
         Some(e) => e.observe(value, power_w, torque_nm),
         None => power_w,
     }
@@ -194,7 +196,7 @@ pub fn fit_single(pb: &Problem, c: usize, mask: &[bool]) -> f64 {
 pub fn fit_pair(pb: &Problem, a: usize, b: usize, mask: &[bool]) -> (f64, f64) {
     let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
     let f = |x: f64, y: f64| pb.chi2_of(&[(a, x), (b, y)], mask);
-    let n = 40;
+    let n = 30;
     let (mut bx, mut by, mut bf) = (ca.off, cb.off, f64::INFINITY);
     for i in 0..=n {
         let x = ca.min + (ca.max - ca.min) * i as f64 / n as f64;
@@ -402,6 +404,17 @@ pub const AICC_MARGIN: f64 = 2.0;
 /// A `named` model must also predict left-out speeds: RMS z at most this.
 pub const LOSO_MAX_RMS_Z: f64 = 2.0;
 
+/// Fitted corrections whose σ-weighted shapes over the speeds agree to this cosine are the same
+/// explanation seen through these data.
+pub const LOOK_ALIKE_COSINE: f64 = 0.97;
+
+/// Whether two fitted models change the prediction in nearly the same way (both consistent with the
+/// data, so the data cannot prefer one even if their AICc differ by more than the margin).
+fn look_alike(pb: &Problem, a: &ModelScore, b: &ModelScore) -> bool {
+    let d = |m: &ModelScore| -> Vec<f64> { (0..pb.n()).map(|i| (m.predicted_w[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect() };
+    cosine(&d(a), &d(b)) > LOOK_ALIKE_COSINE
+}
+
 /// Decide from the scored models (`scores[0]` is the baseline).
 pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     let base = &scores[0];
@@ -449,7 +462,7 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     let rival = ranked[1..]
         .iter()
         .copied()
-        .filter(|m| good(m) && m.aicc - best.aicc < AICC_MARGIN)
+        .filter(|m| consistent(m) && (m.aicc - best.aicc < AICC_MARGIN || (m.effects.len() <= best.effects.len() && look_alike(pb, best, m))))
         .find(|m| !m.effects.iter().all(|e| best.effects.iter().any(|b| b.name == e.name)) && !best.effects.iter().all(|b| m.effects.iter().any(|e| e.name == b.name)));
     if let Some(r) = rival {
         let advice = pb
@@ -462,7 +475,10 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
         return Verdict {
             kind: VerdictKind::Ambiguous,
             models: vec![best.label.clone(), r.label.clone()],
-            reason: format!("{} (AICc {:.1}) and {} (AICc {:.1}) both fit within ΔAICc < {AICC_MARGIN}", best.label, best.aicc, r.label, r.aicc),
+            reason: format!(
+                "{} (AICc {:.1}) and {} (AICc {:.1}) both fit the data (ΔAICc < {AICC_MARGIN}, or corrections of the same shape)",
+                best.label, best.aicc, r.label, r.aicc
+            ),
             advice: Some(advice),
         };
     }

@@ -135,7 +135,10 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str]) -> V
                     let outcome = match v.kind {
                         VerdictKind::NoDiscrepancy => Outcome::NoDiscrepancy,
                         VerdictKind::Named if has(first) => Outcome::NamedRight,
-                        VerdictKind::Named => Outcome::NamedWrong,
+                        VerdictKind::Named => {
+                            tracing::debug!(truth, named = first, "surrogate draw named the wrong effect");
+                            Outcome::NamedWrong
+                        }
                         VerdictKind::Ambiguous if v.models.iter().any(|m| has(m)) => Outcome::AmbiguousRight,
                         VerdictKind::Ambiguous => Outcome::AmbiguousWrong,
                         VerdictKind::Partial if has(first) => Outcome::PartialRight,
