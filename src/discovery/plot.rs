@@ -1,7 +1,7 @@
 //! `power.svg` / `power.png`: measured (with 1σ error bars), baseline and corrected power vs speed.
 //!
-//! SVG text needs no font; the PNG rasteriser needs one, found at run time among the usual system
-//! locations (DejaVu, Liberation, …). Without one, only the SVG is written.
+//! Text layout needs a TrueType font, found at run time among the usual system locations (DejaVu,
+//! Liberation, …); without one the plots are skipped with a warning (the JSON and tables are written).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -103,16 +103,13 @@ pub fn power_plot(d: &Discovery, dir: &Path) -> Result<Vec<PathBuf>, String> {
     if !corrected.is_empty() {
         series.push(Series { label: &corrected_label, color: RGBColor(30, 100, 200), points: corrected, err: vec![], dashed: false });
     }
+    if !ensure_font() {
+        return Err(format!("no TrueType font found ({}); plots not written", FONT_CANDIDATES.join(", ")));
+    }
     let title = format!("{}: mixing power, verdict {:?}", d.scene, d.verdict.kind);
     let svg = dir.join("power.svg");
     draw(SVGBackend::new(&svg, (900, 600)).into_drawing_area(), &title, "agitator speed [rev/s]", "power [W]", &series)?;
-    let mut files = vec![svg];
-    if ensure_font() {
-        let png = dir.join("power.png");
-        draw(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), &title, "agitator speed [rev/s]", "power [W]", &series)?;
-        files.push(png);
-    } else {
-        tracing::warn!("no TrueType font found ({}); power.png not written", FONT_CANDIDATES.join(", "));
-    }
-    Ok(files)
+    let png = dir.join("power.png");
+    draw(BitMapBackend::new(&png, (900, 600)).into_drawing_area(), &title, "agitator speed [rev/s]", "power [W]", &series)?;
+    Ok(vec![svg, png])
 }

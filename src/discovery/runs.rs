@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::stats::{batch_means, standard_error};
@@ -127,11 +126,24 @@ fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunErro
     Ok(p)
 }
 
-/// Run all jobs (in parallel, results in job order).
+/// Run all jobs, `o.parallel` at a time on plain OS threads (each simulation has its own one-thread
+/// pool; a rayon pool around them would busy-wait on the inner pools), results in job order.
 pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPoint>, RunError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(o.parallel.max(1))
-        .build()
-        .map_err(|e| RunError::Other(format!("cannot start job threads: {e}")))?;
-    pool.install(|| jobs.par_iter().with_max_len(1).map(|j| run_job(scene, j, o)).collect())
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Result<SimPoint, RunError>>>> = std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..o.parallel.max(1).min(jobs.len().max(1)) {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if k >= jobs.len() {
+                        break;
+                    }
+                    let r = run_job(scene, &jobs[k], o);
+                    results.lock().expect("no job panicked")[k] = Some(r);
+                }
+            });
+        }
+    });
+    results.into_inner().expect("no job panicked").into_iter().map(|r| r.expect("every job ran")).collect()
 }

@@ -165,6 +165,12 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
         match load_cached(bin, json, key) {
             Ok((snap, mut stats)) => {
                 snap.restore(&mut sim).map_err(RunError::Other)?;
+                // fill the dense arrays from the restored components, as a step would, so the bed can be
+                // measured before any step runs
+                use bevy_ecs::system::RunSystemOnce;
+                sim.world
+                    .run_system_once(crate::particles::cache::gather_particles)
+                    .map_err(|e| RunError::Other(format!("cannot gather the restored bed: {e}")))?;
                 stats.from_cache = true;
                 stats.wall_time_s = 0.0;
                 tracing::info!(file = %bin.display(), "deposited bed loaded from cache");
