@@ -33,6 +33,11 @@ pub enum Command {
     Twin(TwinArgs),
     /// The fast analytic tier of the workflow: confusion matrix (truth × verdict) over noise draws.
     Surrogate(SurrogateArgs),
+    /// Plot a run folder's report.json: power vs speed (with measurements) and torque vs time per speed.
+    Plot {
+        /// Output folder of `grist run` (holding report.json).
+        dir: PathBuf,
+    },
     /// Validate a scene and print derived quantities and warnings.
     Check {
         /// Scene file (RON).
@@ -73,6 +78,15 @@ pub struct RunArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Write VTK frames (particles .vtu, surfaces .vtp, one .pvd per speed) of the mixing runs here.
+    #[arg(long)]
+    pub vtk: Option<PathBuf>,
+    /// Simulated time between VTK frames \[s\].
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub vtk_every: f64,
+    /// Draw power.svg/png and torque.svg/png into the output folder after the run.
+    #[arg(long)]
+    pub plot: bool,
 }
 
 /// Run-length and cache flags shared by `discover` and `twin`.
@@ -160,6 +174,9 @@ pub struct SurrogateArgs {
     /// Candidate effects, comma-separated (default: the whole library).
     #[arg(long, value_delimiter = ',')]
     pub effects: Option<Vec<String>>,
+    /// Negative control: take each hidden effect out of the library before fitting.
+    #[arg(long)]
+    pub remove_truth: bool,
     /// Write the matrix as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -199,6 +216,11 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
         Command::Discover(args) => discover(args).map_err(|e| e.to_string()),
         Command::Twin(args) => twin(args).map_err(|e| e.to_string()),
         Command::Surrogate(args) => surrogate(args),
+        Command::Plot { dir } => {
+            let files = crate::plot::plot_run(&dir)?;
+            println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
+            Ok(())
+        }
     }
 }
 
@@ -312,9 +334,16 @@ fn surrogate(args: SurrogateArgs) -> Result<(), String> {
     }
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
     let t0 = std::time::Instant::now();
-    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names);
+    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth);
     print!("{}", crate::discovery::surrogate::format_confusion(&rows));
-    println!("{} draws per truth, noise {} %, library {}: {:.1} s", args.draws, args.noise * 100.0, names.join(","), t0.elapsed().as_secs_f64());
+    println!(
+        "{} draws per truth, noise {} %, library {}{}: {:.1} s",
+        args.draws,
+        args.noise * 100.0,
+        names.join(","),
+        if args.remove_truth { " minus each truth" } else { "" },
+        t0.elapsed().as_secs_f64()
+    );
     if let Some(p) = &args.json {
         crate::protocol::report::write_atomic(p, serde_json::to_string_pretty(&rows).expect("json").as_bytes())?;
     }
@@ -360,6 +389,11 @@ fn run(args: RunArgs) -> Result<(), RunError> {
     if let Some(0) = args.threads {
         return Err(bad_flag("--threads", "must be at least 1".into()));
     }
+    if !(args.vtk_every.is_finite() && args.vtk_every > 0.0) {
+        return Err(bad_flag("--vtk-every", format!("must be > 0 s, got {}", args.vtk_every)));
+    }
+    opts.vtk_dir = args.vtk.clone();
+    opts.vtk_every_s = args.vtk_every;
     opts.threads = args.threads;
     opts.cache_dir = if args.no_cache { None } else { Some(args.cache_dir.clone()) };
     opts.progress = !args.quiet && std::io::stderr().is_terminal();
@@ -382,6 +416,13 @@ fn run(args: RunArgs) -> Result<(), RunError> {
     print!("{}", report.table());
     report.write(&args.out).map_err(RunError::Other)?;
     println!("wrote {}/power.csv and {}/report.json", args.out.display(), args.out.display());
+    if let Some(v) = &args.vtk {
+        println!("wrote VTK frames to {} (open the .pvd files in ParaView)", v.display());
+    }
+    if args.plot {
+        let files = crate::plot::plot_run(&args.out).map_err(RunError::Other)?;
+        println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
+    }
     Ok(())
 }
 

@@ -128,6 +128,8 @@ pub struct ActiveLaw {
     pub load_history: fn(&mut World, &[u8]) -> Result<(), String>,
     /// Number of bonded particle pairs.
     pub count_bonds: fn(&World) -> usize,
+    /// Per pair slot: a real contact that is bonded.
+    pub bonded_slots: fn(&World) -> Vec<bool>,
 }
 
 /// Registers law `L` in a [`Sim`].
@@ -151,6 +153,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
             save_history: save_history::<L>,
             load_history: load_history::<L>,
             count_bonds: count_bonds::<L>,
+            bonded_slots: bonded_slots::<L>,
         });
         sim.schedule.add_systems((
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
@@ -186,6 +189,12 @@ fn count_bonds<L: ContactLaw>(world: &World) -> usize {
     let h = world.resource::<ContactHistory<L>>();
     let pc = world.resource::<PairContacts>();
     h.pair.iter().zip(&pc.touch).filter(|(h, t)| t.is_real() && L::is_bonded(h)).count()
+}
+
+fn bonded_slots<L: ContactLaw>(world: &World) -> Vec<bool> {
+    let h = world.resource::<ContactHistory<L>>();
+    let pc = world.resource::<PairContacts>();
+    h.pair.iter().zip(&pc.touch).map(|(h, t)| t.is_real() && L::is_bonded(h)).collect()
 }
 
 /// A scene-selectable law: builds its plugin from the scene's parameters.

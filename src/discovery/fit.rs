@@ -1,10 +1,9 @@
 //! Steps 4–5 of the workflow: effect signatures as interpolated response curves, bounded fits of every
 //! single candidate and every pair, scores (χ², AICc, leave-one-speed-out), and the verdict.
 //!
-//! No simulation runs here: each engine effect's response ΔP_i(θ) at speed i is the quadratic through
-//! the baseline (θ_off, 0) and the two probe runs (θ_ref, Δ_ref) and (θ_far, Δ_far), where θ_far is the end
-//! of the physical range away from θ_off — so every value in the range is interpolated, never
-//! extrapolated. Effects in a pair add (ΔP_a + ΔP_b): interactions are neglected and the corrected run
+//! No simulation runs here: each engine effect's response ΔP_i(θ) at speed i is a monotone cubic through
+//! the baseline (θ_off, 0) and three probe runs: θ_off + (θ_ref − θ_off)/3, θ_ref and θ_far, the end of the
+//! physical range away from θ_off — so every value in the range is interpolated, never extrapolated. Effects in a pair add (ΔP_a + ΔP_b): interactions are neglected and the corrected run
 //! checks the sum. Observation effects are applied last, to the predicted shaft power.
 
 use serde::{Deserialize, Serialize};
@@ -52,6 +51,9 @@ pub struct Probe {
     pub delta_w: Vec<f64>,
     /// Standard error of that difference (paired batch means) \[W\].
     pub delta_std_w: Vec<f64>,
+    /// Standard error of the probe run's own mean power \[W\] (its noise enters the prediction).
+    #[serde(default)]
+    pub run_std_w: Vec<f64>,
 }
 
 impl Candidate {
@@ -79,32 +81,95 @@ impl Candidate {
     /// The values the workflow probes with DEM runs.
     pub fn probe_values(&self) -> Vec<f64> {
         match self.kind {
-            EffectKindTag::Engine => vec![self.reference, self.far()],
+            EffectKindTag::Engine => vec![self.off + (self.reference - self.off) / 3.0, self.reference, self.far()],
             EffectKindTag::Observation => Vec::new(),
         }
     }
 
-    /// ΔP at speed i for value θ (Lagrange quadratic through the off point and the probes).
-    pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
-        const MAX: usize = 4;
-        let (mut xs, mut ys) = ([0.0; MAX], [0.0; MAX]);
-        xs[0] = self.off;
-        let m = 1 + self.probes.len().min(MAX - 1);
-        for (k, p) in self.probes.iter().take(MAX - 1).enumerate() {
-            xs[k + 1] = p.value;
-            ys[k + 1] = p.delta_w[i];
-        }
-        let mut s = 0.0;
-        for a in 0..m {
-            let mut l = 1.0;
-            for b in 0..m {
-                if a != b {
-                    l *= (theta - xs[b]) / (xs[a] - xs[b]);
-                }
+    /// The interpolation nodes sorted by θ: (θ, probe index or −1 for θ_off), and how many (≤ 4; no
+    /// allocation: this runs millions of times per fit).
+    fn nodes(&self) -> ([(f64, i8); 4], usize) {
+        let mut v = [(0.0, -1i8); 4];
+        v[0] = (self.off, -1);
+        let mut m = 1;
+        for (k, p) in self.probes.iter().take(3).enumerate() {
+            // insertion sort
+            let mut j = m;
+            while j > 0 && v[j - 1].0 > p.value {
+                v[j] = v[j - 1];
+                j -= 1;
             }
-            s += ys[a] * l;
+            v[j] = (p.value, k as i8);
+            m += 1;
         }
-        s
+        (v, m)
+    }
+
+    /// The segment of the nodes holding θ (clamped to the ends) and θ's position in it, t ∈ [0, 1].
+    fn segment(x: &[f64], theta: f64) -> (usize, f64) {
+        let last = x.len() - 2;
+        let k = (0..=last).find(|&k| theta <= x[k + 1]).unwrap_or(last);
+        let t = ((theta - x[k]) / (x[k + 1] - x[k])).clamp(0.0, 1.0);
+        (k, t)
+    }
+
+    /// ΔP at speed i for value θ: monotone piecewise-cubic (Fritsch–Carlson) interpolation through
+    /// (θ_off, 0) and the probes, so a response that saturates quickly (rolling resistance) is followed
+    /// without the overshoot of a polynomial.
+    pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
+        let (nodes, m) = self.nodes();
+        if m < 2 {
+            return 0.0;
+        }
+        let (mut x, mut y, mut d) = ([0.0; 4], [0.0; 4], [0.0; 3]);
+        for k in 0..m {
+            x[k] = nodes[k].0;
+            y[k] = if nodes[k].1 >= 0 { self.probes[nodes[k].1 as usize].delta_w[i] } else { 0.0 };
+        }
+        for k in 0..m - 1 {
+            d[k] = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
+        }
+        let slope = |k: usize| -> f64 {
+            if k == 0 {
+                return d[0];
+            }
+            if k == m - 1 {
+                return d[m - 2];
+            }
+            if d[k - 1] * d[k] <= 0.0 {
+                return 0.0;
+            }
+            let (h0, h1) = (x[k] - x[k - 1], x[k + 1] - x[k]);
+            let (w1, w2) = (2.0 * h1 + h0, h1 + 2.0 * h0);
+            (w1 + w2) / (w1 / d[k - 1] + w2 / d[k])
+        };
+        let (k, t) = Self::segment(&x[..m], theta);
+        let h = x[k + 1] - x[k];
+        let (t2, t3) = (t * t, t * t * t);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k] + (t3 - 2.0 * t2 + t) * h * slope(k) + (-2.0 * t3 + 3.0 * t2) * y[k + 1] + (t3 - t2) * h * slope(k + 1)
+    }
+
+    /// Σ of the probe runs' weights in the prediction at θ and Σ weight² σ² (σ: probe run noise at
+    /// speed i), with the linear weights of θ's segment (the cubic's weights are close to them).
+    fn probe_noise(&self, i: usize, theta: f64) -> (f64, f64) {
+        let (nodes, m) = self.nodes();
+        if m < 2 {
+            return (0.0, 0.0);
+        }
+        let mut x = [0.0; 4];
+        for k in 0..m {
+            x[k] = nodes[k].0;
+        }
+        let (k, t) = Self::segment(&x[..m], theta);
+        let mut out = (0.0, 0.0);
+        for (node, w) in [(nodes[k], 1.0 - t), (nodes[k + 1], t)] {
+            if node.1 >= 0 {
+                let s = self.probes[node.1 as usize].run_std_w.get(i).copied().unwrap_or(0.0);
+                out.0 += w;
+                out.1 += w * w * s * s;
+            }
+        }
+        out
     }
 
     /// Whether `theta` sits on a bound of the range (within 1 % of its width).
@@ -119,7 +184,12 @@ impl Candidate {
 pub struct Problem {
     pub omega_rad_per_s: Vec<f64>,
     pub measured_w: Vec<f64>,
-    /// Total σ per speed: measurement and simulation noise in quadrature \[W\].
+    /// σ of the measurement per speed \[W\].
+    pub meas_std_w: Vec<f64>,
+    /// Standard error of the baseline run's mean power per speed \[W\].
+    pub base_std_w: Vec<f64>,
+    /// Baseline σ per speed: measurement and baseline simulation noise in quadrature \[W\] (z-scores,
+    /// signature weights). A model's own σ adds its probe runs' noise ([`Problem::variance`]).
     pub sigma_w: Vec<f64>,
     /// Baseline simulated shaft power \[W\].
     pub baseline_w: Vec<f64>,
@@ -131,35 +201,70 @@ impl Problem {
         self.measured_w.len()
     }
 
+    /// Predicted (shaft, reported) power at speed i with the given (candidate index, value) set.
+    #[inline]
+    pub fn predict_at(&self, set: &[(usize, f64)], i: usize) -> (f64, f64) {
+        let mut p = self.baseline_w[i];
+        for &(c, v) in set {
+            if self.candidates[c].kind == EffectKindTag::Engine {
+                p += self.candidates[c].delta_w(i, v);
+            }
+        }
+        let shaft = p;
+        for &(c, v) in set {
+            let cand = &self.candidates[c];
+            if cand.kind == EffectKindTag::Observation {
+                let torque = p / self.omega_rad_per_s[i];
+                p = observe(&cand.name, v, p, torque.abs());
+            }
+        }
+        (shaft, p)
+    }
+
     /// Predicted reported power per speed with the given (candidate index, value) set.
     pub fn predict(&self, set: &[(usize, f64)]) -> Vec<f64> {
+        (0..self.n()).map(|i| self.predict_at(set, i).1).collect()
+    }
+
+    /// Variance of (measured − predicted) at speed i for the set: the measurement, and the simulation
+    /// noise of the runs the prediction interpolates — the baseline with weight 1 − Σ L, each probe run with
+    /// its Lagrange weight L (runs are independent); observation effects scale it by dP_rep/dP.
+    pub fn variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize) -> f64 {
+        let (mut sw, mut v) = (0.0, 0.0);
+        for &(c, th) in set {
+            if self.candidates[c].kind == EffectKindTag::Engine {
+                let (a, b) = self.candidates[c].probe_noise(i, th);
+                sw += a;
+                v += b;
+            }
+        }
+        let sb = self.base_std_w[i];
+        let mut sim = (1.0 - sw).powi(2) * sb * sb + v;
+        for &(c, th) in set {
+            if self.candidates[c].kind == EffectKindTag::Observation {
+                // P_rep = P + c (P/ω)²: dP_rep/dP = 1 + 2 c P/ω²
+                let w = self.omega_rad_per_s[i];
+                sim *= (1.0 + 2.0 * th * pred_shaft_w / (w * w)).powi(2);
+            }
+        }
+        self.meas_std_w[i].powi(2) + sim
+    }
+
+    /// χ² of the set's prediction over the speeds in `mask`.
+    pub fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
         (0..self.n())
+            .filter(|&i| mask[i])
             .map(|i| {
-                let mut p = self.baseline_w[i];
-                for &(c, v) in set {
-                    if self.candidates[c].kind == EffectKindTag::Engine {
-                        p += self.candidates[c].delta_w(i, v);
-                    }
-                }
-                for &(c, v) in set {
-                    let cand = &self.candidates[c];
-                    if cand.kind == EffectKindTag::Observation {
-                        let torque = p / self.omega_rad_per_s[i];
-                        p = observe(&cand.name, v, p, torque.abs());
-                    }
-                }
-                p
+                let (shaft, pred) = self.predict_at(set, i);
+                (self.measured_w[i] - pred).powi(2) / self.variance(set, shaft, i)
             })
-            .collect()
+            .sum()
     }
 
-    /// χ² of a prediction over the speeds in `mask`.
-    pub fn chi2(&self, pred: &[f64], mask: &[bool]) -> f64 {
-        (0..self.n()).filter(|&i| mask[i]).map(|i| ((self.measured_w[i] - pred[i]) / self.sigma_w[i]).powi(2)).sum()
-    }
-
-    fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
-        self.chi2(&self.predict(set), mask)
+    /// z-score of the set's prediction at speed i.
+    pub fn z(&self, set: &[(usize, f64)], i: usize) -> f64 {
+        let (shaft, pred) = self.predict_at(set, i);
+        (self.measured_w[i] - pred) / self.variance(set, shaft, i).sqrt()
     }
 }
 
@@ -196,7 +301,7 @@ pub fn fit_single(pb: &Problem, c: usize, mask: &[bool]) -> f64 {
 pub fn fit_pair(pb: &Problem, a: usize, b: usize, mask: &[bool]) -> (f64, f64) {
     let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
     let f = |x: f64, y: f64| pb.chi2_of(&[(a, x), (b, y)], mask);
-    let n = 30;
+    let n = 24;
     let (mut bx, mut by, mut bf) = (ca.off, cb.off, f64::INFINITY);
     for i in 0..=n {
         let x = ca.min + (ca.max - ca.min) * i as f64 / n as f64;
@@ -231,6 +336,7 @@ pub struct FittedEffect {
     pub param_name: String,
     pub value: f64,
     /// One-sigma uncertainty from the curvature of χ² (Δχ² = 1), with the other effect held fixed.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub std: f64,
     pub at_bound: bool,
 }
@@ -241,16 +347,22 @@ pub struct ModelScore {
     /// `baseline`, `a`, or `a+b`.
     pub label: String,
     pub effects: Vec<FittedEffect>,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub chi2: f64,
     pub dof: usize,
     /// P(χ² ≥ observed) for `dof` = speeds − parameters: ≥ 0.05 means consistent with the noise.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub p_value: f64,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub aicc: f64,
     /// Leave-one-speed-out: RMS of (measured − predicted)/σ at the left-out speed, refitting without it.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub loso_rms_z: f64,
     /// Leave-one-speed-out mean |relative error|.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub loso_mean_abs_rel_error: f64,
     /// 1 − χ²/χ²_baseline.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub explained_fraction: f64,
     pub predicted_w: Vec<f64>,
 }
@@ -281,7 +393,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
     let all = vec![true; n];
     let set = fit_set(pb, idx, &all);
     let pred = pb.predict(&set);
-    let chi2 = pb.chi2(&pred, &all);
+    let chi2 = pb.chi2_of(&set, &all);
     let k = idx.len();
     let effects = set
         .iter()
@@ -309,7 +421,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         mask[i] = false;
         let s = fit_set(pb, idx, &mask);
         let p = pb.predict(&s)[i];
-        z2 += ((pb.measured_w[i] - p) / pb.sigma_w[i]).powi(2);
+        z2 += pb.z(&s, i).powi(2);
         rel += ((p - pb.measured_w[i]) / pb.measured_w[i]).abs();
     }
     let label = if idx.is_empty() { "baseline".to_string() } else { idx.iter().map(|&c| pb.candidates[c].name.clone()).collect::<Vec<_>>().join("+") };
@@ -332,7 +444,9 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
 pub struct Collinearity {
     pub a: String,
     pub b: String,
-    /// |cos| of the σ-weighted signature vectors at the reference values.
+    /// cos of the σ-weighted signature vectors at the reference values (signed: effects that push the
+    /// power in opposite directions are told apart by the sign of the gap).
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub cosine: f64,
     pub separable: bool,
     /// The measurements that would separate them.
@@ -356,7 +470,7 @@ pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
     let mut out = Vec::new();
     for a in 0..sig.len() {
         for b in a + 1..sig.len() {
-            let c = cosine(&sig[a], &sig[b]).abs();
+            let c = cosine(&sig[a], &sig[b]);
             let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
             out.push(Collinearity {
                 a: ca.name.clone(),
@@ -415,6 +529,16 @@ fn look_alike(pb: &Problem, a: &ModelScore, b: &ModelScore) -> bool {
     cosine(&d(a), &d(b)) > LOOK_ALIKE_COSINE
 }
 
+/// The member of a two-effect model whose correction is larger (Σ |ΔP_i|/σ_i over the speeds).
+fn dominant_member(pb: &Problem, m: &ModelScore) -> String {
+    let size = |e: &FittedEffect| -> f64 {
+        let c = pb.candidates.iter().position(|c| c.name == e.name).expect("fitted effects are candidates");
+        let p = pb.predict(&[(c, e.value)]);
+        (0..pb.n()).map(|i| ((p[i] - pb.baseline_w[i]) / pb.sigma_w[i]).abs()).sum()
+    };
+    m.effects.iter().max_by(|a, b| size(a).total_cmp(&size(b))).map(|e| e.name.clone()).unwrap_or_default()
+}
+
 /// Decide from the scored models (`scores[0]` is the baseline).
 pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     let base = &scores[0];
@@ -456,6 +580,24 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
             models: vec![best.label.clone()],
             reason: format!("{} is the best model (AICc {:.1} vs baseline {:.1}, {:.0} % of χ² explained) but {why}", best.label, best.aicc, base.aicc, 100.0 * best.explained_fraction),
             advice: None,
+        };
+    }
+    // "Named" is for one effect. A pair that explains the data is reported as partial with its dominant
+    // member: an effect outside the library can imitate a pair of library effects, and the power curve
+    // alone cannot tell the difference.
+    if best.effects.len() == 2 {
+        let dominant = dominant_member(pb, best);
+        return Verdict {
+            kind: VerdictKind::Partial,
+            models: vec![best.label.clone(), dominant.clone()],
+            reason: format!(
+                "the pair {} explains the data (χ² = {:.2}, p = {:.3}, AICc {:.1}, ≥ {AICC_MARGIN} better than any single effect); \
+                 {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)",
+                best.label, best.chi2, best.p_value, best.aicc
+            ),
+            advice: Some(
+                pb.candidates.iter().filter(|c| best.effects.iter().any(|e| e.name == c.name)).map(|c| format!("{}: {}", c.name, c.separating_measurement)).collect::<Vec<_>>().join("; "),
+            ),
         };
     }
     // A rival: another good model, within the margin, that is not a superset of the best.

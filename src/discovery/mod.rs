@@ -52,8 +52,11 @@ pub struct Audit {
     pub tip_gap_to_diameter: Option<f64>,
     pub spinup_revs: f64,
     pub measure_revs: f64,
-    /// Relative simulation noise per speed (standard error / power).
+    /// Relative simulation noise per speed from batch means (standard error / power).
     pub rel_sim_noise: Vec<f64>,
+    /// Pooled relative difference of a replicate baseline (realization noise), the floor of every σ.
+    #[serde(default)]
+    pub replicate_rel_noise: f64,
     /// Human-readable findings.
     pub findings: Vec<String>,
 }
@@ -62,12 +65,16 @@ pub struct Audit {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Residuals {
     pub rows: Vec<ResidualRow>,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub chi2: f64,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub p_value: f64,
     /// Trend models of the gap, best (lowest AICc) first.
     pub trends: Vec<TrendFit>,
     /// Slope of the relative gap per rev/s and its z-score: > 0 the gap grows with speed, < 0 it fades.
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub rel_gap_slope_per_rev_s: f64,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub rel_gap_slope_z: f64,
     pub reading: String,
 }
@@ -94,7 +101,9 @@ pub struct TrendFit {
     /// `offset` (gap = a), `ratio` (measured = r·sim), `torque_offset` (gap = τ·ω), `linear` (gap = a + b·f).
     pub model: String,
     pub coefficients: Vec<f64>,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub chi2: f64,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub aicc: f64,
 }
 
@@ -222,6 +231,7 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         spinup_revs: o.jobs.spinup_revs,
         measure_revs: o.jobs.measure_revs,
         rel_sim_noise: rel,
+        replicate_rel_noise: 0.0,
         findings,
     }
 }
@@ -339,19 +349,34 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement())
         })
         .collect();
-    let mut jobs: Vec<Job> = speeds.iter().map(|&s| Job { effects: vec![], rev_per_s: s }).collect();
+    // baseline, its replicate (realization noise), then the probes
+    let mut jobs: Vec<Job> = speeds.iter().map(|&s| Job::new(vec![], s)).collect();
+    jobs.extend(speeds.iter().map(|&s| Job { replicate: 1, ..Job::new(vec![], s) }));
     for c in &candidates {
         for v in c.probe_values() {
             for &s in &speeds {
-                jobs.push(Job { effects: vec![EffectSpec { name: c.name.clone(), value: v }], rev_per_s: s });
+                jobs.push(Job::new(vec![EffectSpec { name: c.name.clone(), value: v }], s));
             }
         }
     }
     say(p, &format!("running {} mixing simulations ({} in parallel, cached in {:?})", jobs.len(), o.jobs.parallel, o.jobs.cache_dir));
     let points = run_jobs(scene, &jobs, &o.jobs)?;
     let cached = points.iter().filter(|x| x.from_cache).count();
-    let base = &points[..n];
-    let mut k = n;
+    // Realization noise: batch means see only the noise within one run; the replicate shows how much a
+    // run's mean moves when the chaotic trajectory is different. Pooled over speeds in relative terms
+    // (n degrees of freedom), it floors every run's standard error.
+    let replicate = &points[n..2 * n];
+    let rel_rep = (points[..n]
+        .iter()
+        .zip(replicate)
+        .map(|(a, b)| ((a.power_w - b.power_w) / (0.5 * (a.power_w + b.power_w)).abs().max(1e-12)).powi(2) / 2.0)
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    let floored = |p: &SimPoint| SimPoint { std_err_w: p.std_err_w.max(rel_rep * p.power_w.abs()), ..p.clone() };
+    let base_points: Vec<SimPoint> = points[..n].iter().map(floored).collect();
+    let base = &base_points[..];
+    let mut k = 2 * n;
     for c in candidates.iter_mut() {
         for v in c.probe_values() {
             let pr = &points[k..k + n];
@@ -365,12 +390,19 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                     stats::standard_error(&d)
                 })
                 .collect();
-            c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: dstd });
+            let run_std = pr.iter().map(|x| floored(x).std_err_w).collect();
+            c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: dstd, run_std_w: run_std });
         }
     }
 
     // step 1: audit
-    let audit = audit(scene, o, &bed, base);
+    let mut audit = audit(scene, o, &bed, base);
+    audit.replicate_rel_noise = rel_rep;
+    audit.findings.push(format!(
+        "realization noise: a replicate run (one grain moved by 1 nm) differs from the baseline by {}; pooled ±{:.1} % — the floor of every run's σ",
+        points[..n].iter().zip(replicate).map(|(a, b)| format!("{:+.1} %", 100.0 * (b.power_w - a.power_w) / a.power_w)).collect::<Vec<_>>().join(", "),
+        100.0 * rel_rep
+    ));
     say(p, "\n1. audit");
     for f in &audit.findings {
         say(p, &format!("   - {f}"));
@@ -407,6 +439,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     let pb = Problem {
         omega_rad_per_s: speeds.iter().map(|s| 2.0 * std::f64::consts::PI * s).collect(),
         measured_w: o.measured.iter().map(|m| m.power_w).collect(),
+        meas_std_w: o.measured.iter().map(|m| m.std_w).collect(),
+        base_std_w: base.iter().map(|b| b.std_err_w).collect(),
         sigma_w: sigma.clone(),
         baseline_w: base.iter().map(|b| b.power_w).collect(),
         candidates: candidates.clone(),
@@ -474,7 +508,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         say(p, &format!("\n6. wrote {} (effects {}; seed {seed})", path.display(), describe_effects(&corrected_effects)));
         if o.run_corrected {
             ensure_bed(&corrected, &o.jobs, o.threads)?;
-            let cjobs: Vec<Job> = speeds.iter().map(|&s| Job { effects: corrected_effects.clone(), rev_per_s: s }).collect();
+            let cjobs: Vec<Job> = speeds.iter().map(|&s| Job::new(corrected_effects.clone(), s)).collect();
             let cp = run_jobs(&with_effects(&corrected, &[]), &cjobs, &o.jobs)?;
             sims_cached += cp.iter().filter(|x| x.from_cache).count();
             sims_run += cp.iter().filter(|x| !x.from_cache).count();
@@ -590,7 +624,7 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
     }
     ensure_bed(scene, &o.jobs, o.threads)?;
     let engine: Vec<EffectSpec> = o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
-    let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job { effects: engine.clone(), rev_per_s: s }).collect();
+    let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
     let pts = run_jobs(scene, &jobs, &o.jobs)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(o.seed);
     let std_normal = Normal::new(0.0, 1.0).expect("unit normal");

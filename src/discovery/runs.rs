@@ -57,6 +57,16 @@ impl SimPoint {
 pub struct Job {
     pub effects: Vec<EffectSpec>,
     pub rev_per_s: f64,
+    /// 0: the bed as deposited. k > 0: a replicate — particle k−1 (mod N) moved by 1 nm along x before
+    /// mixing, which changes nothing physically but decorrelates the chaotic flow within a fraction of a
+    /// revolution, so baseline and replicate differ by the simulation's realization noise.
+    pub replicate: u32,
+}
+
+impl Job {
+    pub fn new(effects: Vec<EffectSpec>, rev_per_s: f64) -> Self {
+        Self { effects, rev_per_s, replicate: 0 }
+    }
 }
 
 /// How jobs run.
@@ -78,7 +88,7 @@ pub fn with_effects(scene: &Scene, effects: &[EffectSpec]) -> Scene {
 }
 
 fn job_key(scene: &Scene, job: &Job, o: &JobOptions) -> u64 {
-    let parts = (bed_key(scene), &job.effects, job.rev_per_s.to_bits(), o.spinup_revs.to_bits(), o.measure_revs.to_bits(), &scene.file.mixing);
+    let parts = (bed_key(scene), &job.effects, job.rev_per_s.to_bits(), o.spinup_revs.to_bits(), o.measure_revs.to_bits(), &scene.file.mixing, job.replicate);
     fnv1a(ron::to_string(&parts).expect("job parts serialise").as_bytes())
 }
 
@@ -112,7 +122,11 @@ fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunErro
     ro.threads = Some(1);
     ro.spinup_revs = o.spinup_revs;
     ro.measure_revs = o.measure_revs;
-    let (mut sim, snap, _) = deposit_and_bond(&variant, &LawRegistry::default(), &ro)?;
+    let (mut sim, mut snap, _) = deposit_and_bond(&variant, &LawRegistry::default(), &ro)?;
+    if job.replicate > 0 && !snap.particles.is_empty() {
+        let k = (job.replicate as usize - 1) % snap.particles.len();
+        snap.particles[k].pos.x += 1e-9;
+    }
     let r = mix_at(&mut sim, &variant, &snap, job.rev_per_s, &ro)?;
     let p = SimPoint::from_result(&r);
     if let Some(dir) = &o.cache_dir {

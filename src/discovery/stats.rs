@@ -2,6 +2,20 @@
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
+/// Serde for f64 values that may be infinite or NaN (an undetermined σ, an AICc with too few points):
+/// JSON has no such numbers, so they are written as `null` and read back as NaN.
+pub mod non_finite_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() { s.serialize_f64(*v) } else { s.serialize_none() }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// P(χ²_dof ≥ x): the probability that noise alone gives a misfit at least this large.
 pub fn chi2_p_value(x: f64, dof: usize) -> f64 {
     if dof == 0 {

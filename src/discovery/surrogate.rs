@@ -56,12 +56,13 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Pro
             let mut c = Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement());
             for v in c.probe_values() {
                 let delta: Vec<f64> = omega.iter().zip(&base).map(|(&w, b)| power_w(w, &[(e.name(), v)]) - b).collect();
-                c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()] });
+                c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()], run_std_w: vec![0.0; SPEEDS.len()] });
             }
             c
         })
         .collect();
-    Problem { omega_rad_per_s: omega, measured_w, sigma_w, baseline_w: base, candidates }
+    let n = SPEEDS.len();
+    Problem { omega_rad_per_s: omega, measured_w, meas_std_w: sigma_w.clone(), base_std_w: vec![0.0; n], sigma_w, baseline_w: base, candidates }
 }
 
 /// How the verdict of one draw relates to the truth.
@@ -111,8 +112,10 @@ pub const TRUTHS: [(&str, f64); 7] = [
     ("drive_losses", 1.0),
 ];
 
-/// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`.
-pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str]) -> Vec<ConfusionRow> {
+/// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`;
+/// with `remove_truth`, each truth's own effect is taken out of the library (the negative control: any
+/// `named` verdict is then a confident wrong name).
+pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool) -> Vec<ConfusionRow> {
     let reg = EffectRegistry::default();
     TRUTHS
         .iter()
@@ -128,7 +131,8 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str]) -> V
                     let n01 = Normal::new(0.0, 1.0).expect("unit normal");
                     let sigma: Vec<f64> = clean.iter().map(|p| noise_rel * p + 0.05).collect();
                     let meas: Vec<f64> = clean.iter().zip(&sigma).map(|(p, s)| p + s * n01.sample(&mut rng)).collect();
-                    let pb = problem(meas, sigma, library);
+                    let lib: Vec<&str> = library.iter().copied().filter(|n| !(remove_truth && *n == truth)).collect();
+                    let pb = problem(meas, sigma, &lib);
                     let (models, v) = select(&pb);
                     let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
                     let first = v.models.first().map(|s| s.as_str()).unwrap_or("");

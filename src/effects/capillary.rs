@@ -11,8 +11,9 @@
 //! nothing until they touch).
 //!
 //! Parameter: the granular Bond number Bo = F_max / (m̄ g), the bridge strength in units of the weight of
-//! a grain of mean diameter (for equal grains F_max = 2π R γ: Bo = 1 at 10 mm is γ ≈ 1.7 N/m, so the
-//! range covers sub-grain bridges of a coarse-grained bed rather than one water meniscus). F_max scales
+//! a grain of mean diameter. One water meniscus between 10 mm spheres is Bo ≈ 0.2; coarse graining by a
+//! factor α scales cohesive forces by ~α², so the range \[0, 100\] covers beds upscaled up to α ≈ 20
+//! (the paper's 10 mm spheres stand for ~2 mm grains, α ≈ 5, Bo ≈ 5 for water bridges). F_max scales
 //! with R*/R̄ like 2π R* γ. The liquid volume is fixed by S_c = 0.05 R* (V = S_c³), inside the Verlet
 //! skin, so every bridged pair stays in the neighbour list. Particle–wall bridges are not modelled.
 
@@ -134,7 +135,7 @@ impl Effect for CapillaryEffect {
         "moisture liquid bridges between grains (Willett 2000 force, rupture at S_c, hysteretic), strength as Bond number"
     }
     fn param(&self) -> EffectParam {
-        EffectParam { name: "bond_number", unit: "-", min: 0.0, max: 20.0, off: 0.0, reference: 5.0 }
+        EffectParam { name: "bond_number", unit: "-", min: 0.0, max: 100.0, off: 0.0, reference: 20.0 }
     }
     fn kind(&self) -> EffectKind {
         EffectKind::Engine

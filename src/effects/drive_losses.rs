@@ -26,7 +26,7 @@ impl Effect for DriveLossesEffect {
         "load-dependent motor losses left after idle subtraction: P_reported = P_shaft + c_cu·T² (copper losses)"
     }
     fn param(&self) -> EffectParam {
-        EffectParam { name: "c_cu", unit: "W/(N·m)²", min: 0.0, max: 3.0, off: 0.0, reference: 1.0 }
+        EffectParam { name: "c_cu", unit: "W/(N·m)²", min: 0.0, max: 20.0, off: 0.0, reference: 4.0 }
     }
     fn kind(&self) -> EffectKind {
         EffectKind::Observation

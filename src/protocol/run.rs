@@ -62,6 +62,10 @@ pub struct RunOptions {
     pub cache_dir: Option<PathBuf>,
     /// Show progress bars.
     pub progress: bool,
+    /// Write VTK frames of every mixing run here (None: no VTK).
+    pub vtk_dir: Option<PathBuf>,
+    /// Simulated time between VTK frames \[s\].
+    pub vtk_every_s: f64,
 }
 
 impl RunOptions {
@@ -75,6 +79,8 @@ impl RunOptions {
             threads: None,
             cache_dir: None,
             progress: false,
+            vtk_dir: None,
+            vtk_every_s: 0.05,
         }
     }
 }
@@ -308,21 +314,43 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
     let started = Instant::now();
     let pb = progress_bar(opts.progress, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));
     let chunk = 500;
+    // VTK frames every `vtk_every_s` of simulated mixing time, from the first mixing step
+    let mut vtk = opts.vtk_dir.as_ref().map(|d| crate::output::vtk::VtkSeries::new(d, &format!("mix_{rev_per_s}")));
+    let drum = crate::output::vtk::DrumBox {
+        length_m: scene.file.drum.length_m,
+        half_width_m: scene.file.drum.trough_radius_m,
+        cover_height_m: scene.file.drum.cover_height_m,
+    };
+    let frame_every = ((opts.vtk_every_s / dt).round() as u64).max(1);
+    let mut write_frame = |sim: &mut Sim, steps: u64| -> Result<(), RunError> {
+        if let Some(v) = vtk.as_mut()
+            && steps % frame_every == 0
+        {
+            v.write_frame(&sim.world, steps as f64 * dt, &drum).map_err(RunError::Other)?;
+        }
+        Ok(())
+    };
+    let next = |done: u64, end: u64| -> u64 {
+        let to_frame = if opts.vtk_dir.is_some() { frame_every - done % frame_every } else { u64::MAX };
+        chunk.min(end - done).min(to_frame)
+    };
     let mut done = 0;
     while done < spin_steps {
-        let n = chunk.min(spin_steps - done);
+        let n = next(done, spin_steps);
         sim.run_steps(n)?;
         done += n;
+        write_frame(sim, done)?;
         pb.set_position(done);
     }
     let trace_every = (measure_steps / 2000).max(1);
     sim.world.resource_mut::<PowerLog>().start(mix.window_s, trace_every);
-    let mut measured = 0;
-    while measured < measure_steps {
-        let n = chunk.min(measure_steps - measured);
+    let total = spin_steps + measure_steps;
+    while done < total {
+        let n = next(done, total);
         sim.run_steps(n)?;
-        measured += n;
-        pb.set_position(done + measured);
+        done += n;
+        write_frame(sim, done)?;
+        pb.set_position(done);
     }
     pb.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();

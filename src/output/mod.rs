@@ -1,0 +1,3 @@
+//! Files around a run: VTK for ParaView.
+
+pub mod vtk;

@@ -1,0 +1,196 @@
+//! The discrepancy workflow, proven on synthetic data with known hidden effects.
+//!
+//! 1. The fast analytic tier: hundreds of noise draws through steps 2–5, confusion matrix asserted.
+//! 2. Twin experiments on the small test scene `scenes/drum_twin.ron` (DEM, in CI): every effect hidden
+//!    alone must be named with its value within 25 % and the mean |relative error| at least halved by the
+//!    corrected run (new seed); negative controls: nothing hidden, the hidden effect removed from the
+//!    library, two effects hidden at once. All experiments share one cache of beds and runs, so the
+//!    baseline and probe runs are simulated once.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use grist::discovery::fit::VerdictKind;
+use grist::discovery::measured::read_csv;
+use grist::discovery::runs::JobOptions;
+use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
+use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
+use grist::effects::EffectRegistry;
+use grist::scene::load_scene;
+use grist::scene::schema::EffectSpec;
+
+const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
+
+/// The DEM tests share one cache: run them one at a time so no run is simulated twice.
+static DEM: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn library() -> Vec<String> {
+    EffectRegistry::default().names().iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn analytic_tier_confusion_matrix() {
+    let lib = library();
+    let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
+    let rows = confusion(100, 0.03, 7, &names, false);
+    println!("{}", format_confusion(&rows));
+    for r in &rows {
+        let n = r.draws as f64;
+        if r.truth == "none" {
+            // p ≥ 0.05 by construction: ≈ 95 % of pure-noise draws are no_discrepancy
+            assert!(r.count(Outcome::NoDiscrepancy) as f64 >= 0.85 * n, "{r:?}");
+            assert!(r.count(Outcome::NamedWrong) as f64 <= 0.05 * n, "{r:?}");
+            continue;
+        }
+        let right = r.count(Outcome::NamedRight) + r.count(Outcome::AmbiguousRight) + r.count(Outcome::PartialRight);
+        assert!(right as f64 >= 0.85 * n, "{}: the truth is named, or among the ambiguous pair, in {right} of {n} draws", r.truth);
+        assert!(r.count(Outcome::NamedWrong) as f64 <= 0.05 * n, "{}: {} confident wrong names", r.truth, r.count(Outcome::NamedWrong));
+        assert!(r.count(Outcome::NamedRight) == 0 || r.value_within_25pct >= 0.9, "{}: values {:?}", r.truth, r.value_within_25pct);
+    }
+    // restitution, density and wall friction have distinct shapes in the surrogate: named, not ambiguous
+    for t in ["density_scale", "restitution", "wall_friction"] {
+        let r = rows.iter().find(|r| r.truth == t).unwrap();
+        assert!(r.count(Outcome::NamedRight) as f64 >= 0.8 * r.draws as f64, "{r:?}");
+    }
+}
+
+fn cache_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery-cache")
+}
+
+fn jobs() -> JobOptions {
+    JobOptions { spinup_revs: 0.25, measure_revs: 1.0, cache_dir: Some(cache_dir()), parallel: 2 }
+}
+
+fn scene_path() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_twin.ron"))
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery").join(name)
+}
+
+/// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`.
+fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool) -> Discovery {
+    let scene = load_scene(&scene_path()).unwrap();
+    let dir = out_dir(name);
+    let hide: Vec<EffectSpec> = hide.iter().map(|(n, v)| EffectSpec { name: n.to_string(), value: *v }).collect();
+    let measured = twin(
+        &scene,
+        &TwinOptions { hide, noise_rel: 0.03, seed: 11, speeds: SPEEDS.to_vec(), jobs: jobs(), threads: Some(2), out_dir: dir.clone() },
+    )
+    .unwrap();
+    assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), measured, "measured.csv round-trips");
+    let effects = effects.map(|e| e.iter().map(|s| s.to_string()).collect()).unwrap_or_else(library);
+    discover(
+        &scene,
+        &DiscoverOptions {
+            measured,
+            measured_source: format!("twin {name}"),
+            effects,
+            jobs: jobs(),
+            threads: Some(2),
+            out_dir: dir,
+            run_corrected,
+            corrected_seed: None,
+            print: true,
+        },
+    )
+    .unwrap()
+}
+
+fn fitted(d: &Discovery, effect: &str) -> f64 {
+    let m = d.models.iter().find(|m| m.label == effect).unwrap();
+    m.effects[0].value
+}
+
+#[test]
+fn twin_experiments_on_the_test_scene() {
+    let _one_at_a_time = DEM.lock().unwrap_or_else(|e| e.into_inner());
+    let mut summary = Vec::new();
+    // each effect hidden alone, at a value that makes a clear gap
+    for (effect, value) in [
+        ("density_scale", 2.0),
+        ("rolling_resistance", 0.2),
+        ("restitution", 0.4),
+        ("capillary_cohesion", 60.0),
+        ("wall_friction", 0.15),
+        ("drive_losses", 8.0),
+    ] {
+        let d = experiment(effect, &[(effect, value)], None, true);
+        let got = fitted(&d, effect);
+        let after = d.mean_abs_rel_error_corrected.unwrap_or(f64::NAN);
+        summary.push(format!(
+            "{effect}={value}: {:?} {:?}, fitted {got:.4}, mean |rel err| {:.1} % -> {:.1} %",
+            d.verdict.kind,
+            d.verdict.models,
+            100.0 * d.mean_abs_rel_error_baseline,
+            100.0 * after
+        ));
+        println!("{}", summary.last().unwrap());
+        assert_eq!(d.verdict.kind, VerdictKind::Named, "{effect}: {:?}", d.verdict);
+        assert_eq!(d.verdict.models, vec![effect.to_string()], "{effect}: {:?}", d.verdict);
+        assert!((got - value).abs() <= 0.25 * value.abs(), "{effect}: fitted {got}, hidden {value}");
+        assert!(after <= 0.5 * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
+        assert!(out_dir(effect).join("corrected.ron").exists() && out_dir(effect).join("power.svg").exists());
+        // the corrected scene is a valid scene with the named effect at its fitted value
+        let corrected = load_scene(&out_dir(effect).join("corrected.ron")).unwrap();
+        assert_eq!(corrected.file.effects.len(), 1);
+        assert_eq!(corrected.file.effects[0].name, effect);
+    }
+    // negative control 1: nothing hidden
+    let d = experiment("nothing", &[], None, false);
+    summary.push(format!("nothing hidden: {:?} {:?} (baseline χ² {:.2}, p {:.3})", d.verdict.kind, d.verdict.models, d.residuals.chi2, d.residuals.p_value));
+    println!("{}", summary.last().unwrap());
+    assert!(matches!(d.verdict.kind, VerdictKind::NoDiscrepancy | VerdictKind::None), "{:?}", d.verdict);
+    // negative control 2: the hidden effect is not in the library
+    let without: Vec<String> = library().into_iter().filter(|n| n != "density_scale").collect();
+    let without: Vec<&str> = without.iter().map(|s| s.as_str()).collect();
+    let d = experiment("density_scale_removed", &[("density_scale", 2.0)], Some(&without), true);
+    summary.push(format!("density_scale hidden, not in the library: {:?} {:?}", d.verdict.kind, d.verdict.models));
+    println!("{}", summary.last().unwrap());
+    assert_ne!(d.verdict.kind, VerdictKind::Named, "a confident wrong name: {:?}", d.verdict);
+    // negative control 3: two effects at once
+    let d = experiment("two", &[("density_scale", 1.7), ("drive_losses", 8.0)], None, true);
+    summary.push(format!("density_scale=1.7 + drive_losses=8: {:?} {:?}", d.verdict.kind, d.verdict.models));
+    println!("{}", summary.last().unwrap());
+    let names_both = d.verdict.models.first().is_some_and(|m| m.contains("density_scale") && m.contains("drive_losses"));
+    let dominant = d.verdict.kind == VerdictKind::Partial && d.verdict.models.iter().any(|m| m == "density_scale");
+    assert!(names_both || dominant, "{:?}", d.verdict);
+    println!("\nsummary:\n{}", summary.join("\n"));
+}
+
+#[test]
+fn cli_discover_on_scene_measurements_writes_its_outputs() {
+    // `grist discover` with the scene's own experiment block (a copy of the test scene with Table-IV-like
+    // points), no corrected run: checks the CLI wiring and the files, on the shared cache.
+    let _one_at_a_time = DEM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = out_dir("cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(scene_path()).unwrap().replace(
+        "experiment: None,",
+        "experiment: (source: \"test\", fill_fraction: 0.15, points: [(rev_per_s: 0.48, measured_power_w: 2.0), (rev_per_s: 0.63, measured_power_w: 2.6), (rev_per_s: 0.95, measured_power_w: 4.2), (rev_per_s: 1.27, measured_power_w: 6.4), (rev_per_s: 1.58, measured_power_w: 9.0)]),",
+    );
+    let scene = dir.join("scene.ron");
+    std::fs::write(&scene, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_grist"))
+        .args(["discover", scene.to_str().unwrap(), "--spinup-revs", "0.25", "--measure-revs", "1", "--no-corrected-run", "--parallel", "2"])
+        .arg("--cache-dir")
+        .arg(cache_dir())
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    for step in ["1. audit", "2. residuals", "3-4. candidates", "5. fits", "verdict:"] {
+        assert!(stdout.contains(step), "missing {step}: {stdout}");
+    }
+    assert!(stdout.contains("measurement σ not given: assumed 3 % + 0.5 W"), "{stdout}");
+    assert!(stdout.contains("the experiment fills 15.0 %"), "{stdout}");
+    let d: Discovery = serde_json::from_str(&std::fs::read_to_string(dir.join("discovery.json")).unwrap()).unwrap();
+    assert_eq!(d.residuals.rows.len(), 5);
+    assert!(d.residuals.rows.iter().all(|r| r.std_assumed && (r.measured_std_w - (0.03 * r.measured_w + 0.5)).abs() < 1e-12));
+    assert!(d.audit.bed_mass_kg > 0.5 && d.audit.fill_fraction > 0.0);
+    assert_eq!(d.models.len(), 1 + 6 + 15, "baseline, six singles, fifteen pairs");
+}
