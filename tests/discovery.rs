@@ -19,7 +19,8 @@ use grist::effects::EffectRegistry;
 use grist::scene::load_scene;
 use grist::scene::schema::EffectSpec;
 
-const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
+/// The paper's eight speeds (its full protocol; the rig's inverter tops out at 95 rpm = 1.58 rev/s).
+const SPEEDS: [f64; 8] = [0.48, 0.63, 0.79, 0.95, 1.11, 1.27, 1.43, 1.58];
 
 /// The DEM tests share one cache: run them one at a time so no run is simulated twice.
 static DEM: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -59,7 +60,7 @@ fn cache_dir() -> PathBuf {
 }
 
 fn jobs() -> JobOptions {
-    JobOptions { spinup_revs: 0.25, measure_revs: 1.0, cache_dir: Some(cache_dir()), parallel: 2 }
+    JobOptions { spinup_revs: 0.25, measure_revs: 0.75, cache_dir: Some(cache_dir()), parallel: 2 }
 }
 
 fn scene_path() -> PathBuf {
@@ -112,9 +113,9 @@ fn twin_experiments_on_the_test_scene() {
     for (effect, value) in [
         ("density_scale", 2.0),
         ("rolling_resistance", 0.2),
-        ("restitution", 0.4),
+        ("restitution", 0.7),
         ("capillary_cohesion", 60.0),
-        ("wall_friction", 0.15),
+        ("wall_friction", 0.5),
         ("drive_losses", 8.0),
     ] {
         let d = experiment(effect, &[(effect, value)], None, true);

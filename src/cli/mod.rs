@@ -5,11 +5,10 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::contact_laws::{ActiveLaw, LawRegistry};
-use crate::particles::ParticleCache;
+use crate::contact_laws::LawRegistry;
 use crate::particles::sphere_mass;
-use crate::protocol::report::{BedFacts, RunReport};
-use crate::protocol::{RunError, RunOptions, deposit_and_bond, mix_at};
+use crate::protocol::report::RunReport;
+use crate::protocol::{RunError, RunOptions, deposit_and_bond};
 use crate::scene::{Scene, load_scene};
 
 /// grist: DEM simulation of granular mixers.
@@ -33,6 +32,8 @@ pub enum Command {
     Twin(TwinArgs),
     /// The fast analytic tier of the workflow: confusion matrix (truth × verdict) over noise draws.
     Surrogate(SurrogateArgs),
+    /// Continue a run from its checkpoint, bitwise-identically to an uninterrupted run.
+    Resume(ResumeArgs),
     /// Plot a run folder's report.json: power vs speed (with measurements) and torque vs time per speed.
     Plot {
         /// Output folder of `grist run` (holding report.json).
@@ -87,6 +88,32 @@ pub struct RunArgs {
     /// Draw power.svg/png and torque.svg/png into the output folder after the run.
     #[arg(long)]
     pub plot: bool,
+    /// Write OUT/checkpoint.bin every SECONDS of simulated mixing time and after every speed.
+    #[arg(long, allow_negative_numbers = true)]
+    pub checkpoint_every: Option<f64>,
+    /// Stop right after the first mid-speed checkpoint (for tests and for jobs that must end early).
+    #[arg(long, hide = true)]
+    pub stop_after_checkpoint: bool,
+}
+
+/// Arguments of `grist resume`.
+#[derive(clap::Args, Debug)]
+pub struct ResumeArgs {
+    /// Checkpoint file written by `grist run --checkpoint-every`.
+    pub checkpoint: PathBuf,
+    /// The scene (default: the path recorded in the checkpoint); must be unchanged.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Output folder (default: the checkpoint's folder).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Keep writing checkpoints (to the same file) every SECONDS of mixing.
+    #[arg(long, allow_negative_numbers = true)]
+    pub checkpoint_every: Option<f64>,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Run-length and cache flags shared by `discover` and `twin`.
@@ -216,6 +243,7 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
         Command::Discover(args) => discover(args).map_err(|e| e.to_string()),
         Command::Twin(args) => twin(args).map_err(|e| e.to_string()),
         Command::Surrogate(args) => surrogate(args),
+        Command::Resume(args) => resume(args).map_err(|e| e.to_string()),
         Command::Plot { dir } => {
             let files = crate::plot::plot_run(&dir)?;
             println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
@@ -398,32 +426,88 @@ fn run(args: RunArgs) -> Result<(), RunError> {
     opts.cache_dir = if args.no_cache { None } else { Some(args.cache_dir.clone()) };
     opts.progress = !args.quiet && std::io::stderr().is_terminal();
     let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
-
-    let (mut sim, snap, dep) = deposit_and_bond(&scene, &registry, &opts)?;
-    let bed = BedFacts::measure(&scene, sim.world.resource::<ParticleCache>());
-    let law = sim.world.resource::<ActiveLaw>().name;
-    let mut results = Vec::new();
-    for &speed in &opts.speeds_rev_per_s {
-        let mut o = opts.clone();
-        if args.paper_protocol && args.measure_revs.is_none() {
-            o.measure_revs = mix.paper_protocol_time_s * speed;
+    let measure: Vec<f64> = opts
+        .speeds_rev_per_s
+        .iter()
+        .map(|&speed| if args.paper_protocol && args.measure_revs.is_none() { mix.paper_protocol_time_s * speed } else { opts.measure_revs })
+        .collect();
+    let plan = crate::protocol::RunPlan { speeds_rev_per_s: opts.speeds_rev_per_s.clone(), spinup_revs: opts.spinup_revs, measure_revs: measure };
+    let checkpoint = match args.checkpoint_every {
+        None => None,
+        Some(s) if !(s.is_finite() && s > 0.0) => return Err(bad_flag("--checkpoint-every", format!("must be > 0 s, got {s}"))),
+        Some(s) => {
+            if scene.file.effects.iter().any(|e| e.name == "capillary_cohesion") {
+                return Err(bad_flag(
+                    "--checkpoint-every",
+                    "checkpoints do not carry the liquid-bridge state of capillary_cohesion yet; a resumed run would differ".into(),
+                ));
+            }
+            opts.checkpoint_every_s = s;
+            Some(args.out.join("checkpoint.bin"))
         }
-        let r = mix_at(&mut sim, &scene, &snap, speed, &o)?;
-        tracing::info!(rev_per_s = speed, power_w = r.power_w, "speed done");
-        results.push(r);
-    }
-    let report = RunReport::new(&scene, law, threads, bed, dep, results);
+    };
+    opts.stop_after_checkpoint = args.stop_after_checkpoint;
+    let outcome = crate::protocol::run_protocol(&scene, &registry, &plan, &opts, checkpoint.as_deref(), None)?;
+    finish_run(&scene, outcome, threads, &args.out, args.vtk.as_deref(), args.plot)
+}
+
+/// Print the table and write the report (and plots) of a finished run.
+fn finish_run(
+    scene: &Scene,
+    outcome: crate::protocol::run::RunOutcome,
+    threads: usize,
+    out: &std::path::Path,
+    vtk: Option<&std::path::Path>,
+    plot: bool,
+) -> Result<(), RunError> {
+    let report = RunReport::new(scene, outcome.law, threads, outcome.bed, outcome.deposition, outcome.results);
     print!("{}", report.table());
-    report.write(&args.out).map_err(RunError::Other)?;
-    println!("wrote {}/power.csv and {}/report.json", args.out.display(), args.out.display());
-    if let Some(v) = &args.vtk {
+    report.write(out).map_err(RunError::Other)?;
+    println!("wrote {}/power.csv and {}/report.json", out.display(), out.display());
+    if let Some(v) = vtk {
         println!("wrote VTK frames to {} (open the .pvd files in ParaView)", v.display());
     }
-    if args.plot {
-        let files = crate::plot::plot_run(&args.out).map_err(RunError::Other)?;
+    if plot {
+        let files = crate::plot::plot_run(out).map_err(RunError::Other)?;
         println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
     }
     Ok(())
+}
+
+fn resume(args: ResumeArgs) -> Result<(), RunError> {
+    let c = crate::protocol::checkpoint::Checkpoint::load(&args.checkpoint).map_err(RunError::Other)?;
+    let scene_path = args.scene.clone().unwrap_or_else(|| c.scene_path.clone());
+    let scene = load_scene(&scene_path)?;
+    c.check_scene(&scene, &args.checkpoint).map_err(RunError::Other)?;
+    if let Some(0) = args.threads {
+        return Err(bad_flag("--threads", "must be at least 1".into()));
+    }
+    let registry = LawRegistry::default();
+    let mut opts = RunOptions::from_scene(&scene);
+    opts.threads = args.threads;
+    opts.cache_dir = None;
+    opts.progress = !args.quiet && std::io::stderr().is_terminal();
+    let out = args.out.clone().unwrap_or_else(|| args.checkpoint.parent().map(|p| p.to_path_buf()).unwrap_or_else(|| PathBuf::from(".")));
+    let checkpoint = match args.checkpoint_every {
+        Some(s) if !(s.is_finite() && s > 0.0) => return Err(bad_flag("--checkpoint-every", format!("must be > 0 s, got {s}"))),
+        Some(s) => {
+            opts.checkpoint_every_s = s;
+            Some(args.checkpoint.clone())
+        }
+        None => None,
+    };
+    println!(
+        "resuming {} from {}: {} of {} speeds done{}",
+        scene.file.name,
+        args.checkpoint.display(),
+        c.completed.len(),
+        c.plan.speeds_rev_per_s.len(),
+        c.current.as_ref().map(|(_, p)| format!(", {} rev/s at step {}", p.rev_per_s, p.done_steps)).unwrap_or_default()
+    );
+    let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
+    let plan = c.plan.clone();
+    let outcome = crate::protocol::run_protocol(&scene, &registry, &plan, &opts, checkpoint.as_deref(), Some(c))?;
+    finish_run(&scene, outcome, threads, &out, None, false)
 }
 
 fn check(path: &std::path::Path) -> Result<(), String> {

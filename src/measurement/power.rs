@@ -72,7 +72,7 @@ pub fn measure_agitator_torque(
 }
 
 /// Power statistics of one measuring window.
-#[derive(Resource, Clone, Debug, Default)]
+#[derive(Resource, Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PowerLog {
     /// Accumulate only while true (the driver switches it on after spin-up).
     pub recording: bool,

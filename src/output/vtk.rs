@@ -40,12 +40,23 @@ impl VtkSeries {
         Self { dir: dir.to_path_buf(), prefix: prefix.to_string(), frames: Vec::new() }
     }
 
-    /// Write the current state as frame `frames.len()` and update the `.pvd`.
+    /// Frames 1..=k were written by an earlier part of this run (resumed from a checkpoint), every
+    /// `every_s` seconds: list them in the `.pvd` again.
+    pub fn assume_frames(&mut self, k: u64, every_s: f64) {
+        for j in 1..=k {
+            let (pf, sf) = self.names(j);
+            self.frames.push((j as f64 * every_s, pf, sf));
+        }
+    }
+
+    fn names(&self, k: u64) -> (String, String) {
+        (format!("{}_particles_{k:05}.vtu", self.prefix), format!("{}_surfaces_{k:05}.vtp", self.prefix))
+    }
+
+    /// Write the current state as the next frame (numbered from 1) and update the `.pvd`.
     pub fn write_frame(&mut self, world: &World, time_s: f64, drum: &DrumBox) -> Result<(), String> {
         std::fs::create_dir_all(&self.dir).map_err(|e| format!("cannot create {}: {e}", self.dir.display()))?;
-        let k = self.frames.len();
-        let pf = format!("{}_particles_{k:05}.vtu", self.prefix);
-        let sf = format!("{}_surfaces_{k:05}.vtp", self.prefix);
+        let (pf, sf) = self.names(self.frames.len() as u64 + 1);
         write_atomic(&self.dir.join(&pf), particles_vtu(world).as_bytes())?;
         write_atomic(&self.dir.join(&sf), surfaces_vtp(world.resource::<Walls>(), drum).as_bytes())?;
         self.frames.push((time_s, pf, sf));

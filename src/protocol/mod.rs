@@ -2,10 +2,11 @@
 //! activation, mixing at each speed, bed snapshots, and the run report.
 
 pub mod build;
+pub mod checkpoint;
 pub mod report;
 pub mod run;
 pub mod snapshot;
 
 pub use build::build_sim;
-pub use run::{DepositionStats, RunError, RunOptions, SpeedResult, bed_key, deposit_and_bond, mix_at};
+pub use run::{DepositionStats, RunError, RunOptions, RunPlan, SpeedResult, bed_key, deposit_and_bond, mix_at, run_protocol};
 pub use snapshot::Snapshot;

@@ -66,6 +66,11 @@ pub struct RunOptions {
     pub vtk_dir: Option<PathBuf>,
     /// Simulated time between VTK frames \[s\].
     pub vtk_every_s: f64,
+    /// Simulated mixing time between checkpoints \[s\] (0: none).
+    pub checkpoint_every_s: f64,
+    /// Stop with an error right after the first mid-speed checkpoint (tests, or a job that must end
+    /// before its allocation does).
+    pub stop_after_checkpoint: bool,
 }
 
 impl RunOptions {
@@ -81,6 +86,8 @@ impl RunOptions {
             progress: false,
             vtk_dir: None,
             vtk_every_s: 0.05,
+            checkpoint_every_s: 0.0,
+            stop_after_checkpoint: false,
         }
     }
 }
@@ -292,7 +299,40 @@ pub struct SpeedResult {
 
 /// Mix the bed of `snap` at `rev_per_s`: restore, spin up, measure.
 pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opts: &RunOptions) -> Result<SpeedResult, RunError> {
-    snap.restore(sim).map_err(RunError::Other)?;
+    mix_from(sim, scene, MixStart::Bed(snap), rev_per_s, opts, &mut |_, _| Ok(()))
+}
+
+/// Where a mixing run stands, for checkpoints: steps done at this speed and the power log so far.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MixProgress {
+    pub rev_per_s: f64,
+    pub done_steps: u64,
+    pub power_log: PowerLog,
+    /// Wall-clock time spent on this speed before the checkpoint \[s\].
+    pub wall_time_s: f64,
+}
+
+/// How a mixing run starts: from the bonded bed, or from a checkpoint's state part-way through.
+pub enum MixStart<'a> {
+    Bed(&'a Snapshot),
+    Resume { state: &'a Snapshot, progress: &'a MixProgress },
+}
+
+/// [`mix_at`] that can start part-way (a checkpoint) and calls `checkpoint(sim, progress)` every
+/// `opts.checkpoint_every_s` of simulated mixing time.
+pub fn mix_from(
+    sim: &mut Sim,
+    scene: &Scene,
+    start: MixStart,
+    rev_per_s: f64,
+    opts: &RunOptions,
+    checkpoint: &mut dyn FnMut(&mut Sim, &MixProgress) -> Result<(), RunError>,
+) -> Result<SpeedResult, RunError> {
+    let (state, resume) = match start {
+        MixStart::Bed(s) => (s, None),
+        MixStart::Resume { state, progress } => (state, Some(progress)),
+    };
+    state.restore(sim).map_err(RunError::Other)?;
     let mix = &scene.file.mixing;
     let dt = scene.dt_s();
     let omega = 2.0 * std::f64::consts::PI * rev_per_s;
@@ -310,50 +350,67 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
         damping: mix.damping,
         bond_new_contacts: scene.file.cohesion.bond_new_contacts,
     });
-    sim.world.resource_mut::<PowerLog>().recording = false;
+    let trace_every = (measure_steps / 2000).max(1);
+    let (mut done, wall_before) = match resume {
+        Some(p) => {
+            *sim.world.resource_mut::<PowerLog>() = p.power_log.clone();
+            (p.done_steps, p.wall_time_s)
+        }
+        None => {
+            sim.world.resource_mut::<PowerLog>().recording = false;
+            (0, 0.0)
+        }
+    };
     let started = Instant::now();
     let pb = progress_bar(opts.progress, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));
     let chunk = 500;
-    // VTK frames every `vtk_every_s` of simulated mixing time, from the first mixing step
-    let mut vtk = opts.vtk_dir.as_ref().map(|d| crate::output::vtk::VtkSeries::new(d, &format!("mix_{rev_per_s}")));
+    // VTK frames every `vtk_every_s` of simulated mixing time, numbered by step (so a resumed run
+    // continues the series)
+    let frame_every = ((opts.vtk_every_s / dt).round() as u64).max(1);
+    let mut vtk = opts.vtk_dir.as_ref().map(|d| {
+        let mut v = crate::output::vtk::VtkSeries::new(d, &format!("mix_{rev_per_s}"));
+        v.assume_frames(done / frame_every, frame_every as f64 * dt);
+        v
+    });
     let drum = crate::output::vtk::DrumBox {
         length_m: scene.file.drum.length_m,
         half_width_m: scene.file.drum.trough_radius_m,
         cover_height_m: scene.file.drum.cover_height_m,
     };
-    let frame_every = ((opts.vtk_every_s / dt).round() as u64).max(1);
-    let mut write_frame = |sim: &mut Sim, steps: u64| -> Result<(), RunError> {
-        if let Some(v) = vtk.as_mut()
-            && steps % frame_every == 0
-        {
-            v.write_frame(&sim.world, steps as f64 * dt, &drum).map_err(RunError::Other)?;
-        }
-        Ok(())
-    };
+    let ckpt_every = if opts.checkpoint_every_s > 0.0 { ((opts.checkpoint_every_s / dt).round() as u64).max(1) } else { u64::MAX };
     let next = |done: u64, end: u64| -> u64 {
         let to_frame = if opts.vtk_dir.is_some() { frame_every - done % frame_every } else { u64::MAX };
-        chunk.min(end - done).min(to_frame)
+        let to_ckpt = if ckpt_every < u64::MAX { ckpt_every - done % ckpt_every } else { u64::MAX };
+        chunk.min(end - done).min(to_frame).min(to_ckpt)
     };
-    let mut done = 0;
-    while done < spin_steps {
-        let n = next(done, spin_steps);
-        sim.run_steps(n)?;
-        done += n;
-        write_frame(sim, done)?;
-        pb.set_position(done);
-    }
-    let trace_every = (measure_steps / 2000).max(1);
-    sim.world.resource_mut::<PowerLog>().start(mix.window_s, trace_every);
     let total = spin_steps + measure_steps;
     while done < total {
-        let n = next(done, total);
+        if done == spin_steps {
+            sim.world.resource_mut::<PowerLog>().start(mix.window_s, trace_every);
+        }
+        let end = if done < spin_steps { spin_steps } else { total };
+        let n = next(done, end);
         sim.run_steps(n)?;
         done += n;
-        write_frame(sim, done)?;
+        // frames every `frame_every` steps, and the final state
+        if let Some(v) = vtk.as_mut()
+            && (done.is_multiple_of(frame_every) || done == total)
+        {
+            v.write_frame(&sim.world, done as f64 * dt, &drum).map_err(RunError::Other)?;
+        }
+        if done.is_multiple_of(ckpt_every) && done < total {
+            let progress = MixProgress {
+                rev_per_s,
+                done_steps: done,
+                power_log: sim.world.resource::<PowerLog>().clone(),
+                wall_time_s: wall_before + started.elapsed().as_secs_f64(),
+            };
+            checkpoint(sim, &progress)?;
+        }
         pb.set_position(done);
     }
     pb.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
+    let wall = wall_before + started.elapsed().as_secs_f64();
     let n_particles = sim.world.resource::<ParticleCache>().len();
     let law = *sim.world.resource::<ActiveLaw>();
     let bonds_at_end = (law.count_bonds)(&sim.world);
@@ -382,4 +439,95 @@ pub fn mix_at(sim: &mut Sim, scene: &Scene, snap: &Snapshot, rev_per_s: f64, opt
         particle_steps_per_s: (n_particles as f64 * (spin_steps + measure_steps) as f64) / wall.max(1e-9),
         torque_trace: log.trace.clone(),
     })
+}
+
+/// The speeds of a run and the revolutions measured at each.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunPlan {
+    pub speeds_rev_per_s: Vec<f64>,
+    pub spinup_revs: f64,
+    /// Per speed (the paper's protocol measures a fixed time, so revolutions differ by speed).
+    pub measure_revs: Vec<f64>,
+}
+
+impl RunPlan {
+    /// The same revolutions at every speed.
+    pub fn uniform(speeds: &[f64], spinup_revs: f64, measure_revs: f64) -> Self {
+        Self { speeds_rev_per_s: speeds.to_vec(), spinup_revs, measure_revs: vec![measure_revs; speeds.len()] }
+    }
+}
+
+/// What a whole run produced.
+pub struct RunOutcome {
+    pub bed: crate::protocol::report::BedFacts,
+    pub deposition: DepositionStats,
+    pub law: &'static str,
+    pub results: Vec<SpeedResult>,
+}
+
+/// The whole protocol: deposit and bond (or load the bed), then every speed of `plan` from that bed;
+/// with `checkpoint`, state is saved every `opts.checkpoint_every_s` of mixing and after every speed.
+/// `resume` continues from a checkpoint of the same scene and plan.
+pub fn run_protocol(
+    scene: &Scene,
+    registry: &LawRegistry,
+    plan: &RunPlan,
+    opts: &RunOptions,
+    checkpoint: Option<&Path>,
+    resume: Option<super::checkpoint::Checkpoint>,
+) -> Result<RunOutcome, RunError> {
+    use super::checkpoint::Checkpoint;
+    let (mut sim, snap, dep, bed, mut results, mut current) = match resume {
+        Some(c) => {
+            let mut sim = build_sim(scene, registry)?;
+            sim.set_threads(opts.threads).map_err(RunError::Other)?;
+            (sim, c.bed_snapshot, c.deposition, c.bed, c.completed, c.current)
+        }
+        None => {
+            let (sim, snap, dep) = deposit_and_bond(scene, registry, opts)?;
+            let bed = crate::protocol::report::BedFacts::measure(scene, sim.world.resource::<ParticleCache>());
+            (sim, snap, dep, bed, Vec::new(), None)
+        }
+    };
+    let law = sim.world.resource::<ActiveLaw>().name;
+    let save = |sim: &mut Sim, results: &[SpeedResult], current: Option<(Snapshot, MixProgress)>| -> Result<(), RunError> {
+        let Some(path) = checkpoint else { return Ok(()) };
+        let c = Checkpoint::new(scene, plan, &dep, &bed, &snap, results, current);
+        c.save(path).map_err(RunError::Other)?;
+        tracing::info!(file = %path.display(), speeds_done = results.len(), "checkpoint written");
+        let _ = sim;
+        Ok(())
+    };
+    for k in results.len()..plan.speeds_rev_per_s.len() {
+        let speed = plan.speeds_rev_per_s[k];
+        let mut o = opts.clone();
+        o.spinup_revs = plan.spinup_revs;
+        o.measure_revs = plan.measure_revs[k];
+        let key = snap.key;
+        let done_so_far = results.clone();
+        let mut hook = |sim: &mut Sim, p: &MixProgress| -> Result<(), RunError> {
+            let state = Snapshot::capture(sim, key);
+            save(sim, &done_so_far, Some((state, p.clone())))?;
+            if opts.stop_after_checkpoint {
+                return Err(RunError::Other(format!("stopped after a checkpoint at {speed} rev/s, step {} (as asked)", p.done_steps)));
+            }
+            Ok(())
+        };
+        let r = match current.take() {
+            Some((state, progress)) => {
+                if progress.rev_per_s != speed {
+                    return Err(RunError::Other(format!(
+                        "checkpoint is part-way through {} rev/s but the plan's next speed is {speed} rev/s",
+                        progress.rev_per_s
+                    )));
+                }
+                mix_from(&mut sim, scene, MixStart::Resume { state: &state, progress: &progress }, speed, &o, &mut hook)?
+            }
+            None => mix_from(&mut sim, scene, MixStart::Bed(&snap), speed, &o, &mut hook)?,
+        };
+        tracing::info!(rev_per_s = speed, power_w = r.power_w, "speed done");
+        results.push(r);
+        save(&mut sim, &results, None)?;
+    }
+    Ok(RunOutcome { bed, deposition: dep, law, results })
 }
