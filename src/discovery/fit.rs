@@ -149,27 +149,20 @@ impl Candidate {
         (2.0 * t3 - 3.0 * t2 + 1.0) * y[k] + (t3 - 2.0 * t2 + t) * h * slope(k) + (-2.0 * t3 + 3.0 * t2) * y[k + 1] + (t3 - t2) * h * slope(k + 1)
     }
 
-    /// Σ of the probe runs' weights in the prediction at θ and Σ weight² σ² (σ: probe run noise at
-    /// speed i), with the linear weights of θ's segment (the cubic's weights are close to them).
-    fn probe_noise(&self, i: usize, theta: f64) -> (f64, f64) {
+    /// Noise of the probe runs at θ, speed i: linear interpolation of their σ between the nodes around θ
+    /// (0 at θ_off, where the prediction is the baseline itself).
+    fn probe_noise(&self, i: usize, theta: f64) -> f64 {
         let (nodes, m) = self.nodes();
         if m < 2 {
-            return (0.0, 0.0);
+            return 0.0;
         }
         let mut x = [0.0; 4];
         for k in 0..m {
             x[k] = nodes[k].0;
         }
         let (k, t) = Self::segment(&x[..m], theta);
-        let mut out = (0.0, 0.0);
-        for (node, w) in [(nodes[k], 1.0 - t), (nodes[k + 1], t)] {
-            if node.1 >= 0 {
-                let s = self.probes[node.1 as usize].run_std_w.get(i).copied().unwrap_or(0.0);
-                out.0 += w;
-                out.1 += w * w * s * s;
-            }
-        }
-        out
+        let s = |n: (f64, i8)| if n.1 >= 0 { self.probes[n.1 as usize].run_std_w.get(i).copied().unwrap_or(0.0) } else { 0.0 };
+        (1.0 - t) * s(nodes[k]) + t * s(nodes[k + 1])
     }
 
     /// Whether `theta` sits on a bound of the range (within 1 % of its width).
@@ -226,20 +219,19 @@ impl Problem {
         (0..self.n()).map(|i| self.predict_at(set, i).1).collect()
     }
 
-    /// Variance of (measured − predicted) at speed i for the set: the measurement, and the simulation
-    /// noise of the runs the prediction interpolates — the baseline with weight 1 − Σ L, each probe run with
-    /// its Lagrange weight L (runs are independent); observation effects scale it by dP_rep/dP.
+    /// Variance of (measured − predicted) at speed i for the set: the measurement, the baseline run's
+    /// noise, and for each engine effect the noise of its probe runs interpolated linearly in θ (0 at θ_off).
+    /// Linear in σ, not in σ², so the variance does not dip between probes (which would pull fits onto
+    /// the probe values); observation effects scale the simulation part by dP_rep/dP.
     pub fn variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize) -> f64 {
-        let (mut sw, mut v) = (0.0, 0.0);
+        let sb = self.base_std_w[i];
+        let mut sim = sb * sb;
         for &(c, th) in set {
             if self.candidates[c].kind == EffectKindTag::Engine {
-                let (a, b) = self.candidates[c].probe_noise(i, th);
-                sw += a;
-                v += b;
+                let s = self.candidates[c].probe_noise(i, th);
+                sim += s * s;
             }
         }
-        let sb = self.base_std_w[i];
-        let mut sim = (1.0 - sw).powi(2) * sb * sb + v;
         for &(c, th) in set {
             if self.candidates[c].kind == EffectKindTag::Observation {
                 // P_rep = P + c (P/ω)²: dP_rep/dP = 1 + 2 c P/ω²
@@ -515,6 +507,9 @@ pub struct Verdict {
 pub const P_CONSISTENT: f64 = 0.05;
 /// AICc difference below which two models are equally supported (Burnham & Anderson).
 pub const AICC_MARGIN: f64 = 2.0;
+/// χ² quantiles of one degree of freedom: a model with one more parameter must lower χ² by this much.
+pub const LRT_5PCT: f64 = 3.841;
+pub const LRT_1PCT: f64 = 6.635;
 /// A `named` model must also predict left-out speeds: RMS z at most this.
 pub const LOSO_MAX_RMS_Z: f64 = 2.0;
 
@@ -597,6 +592,32 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
             ),
             advice: Some(
                 pb.candidates.iter().filter(|c| best.effects.iter().any(|e| e.name == c.name)).map(|c| format!("{}: {}", c.name, c.separating_measurement)).collect::<Vec<_>>().join("; "),
+            ),
+        };
+    }
+    // A pair that fits significantly better than the best single (likelihood-ratio threshold for one
+    // more parameter: χ²₁ at 5 %, or at 1 % when the pair only adds a second effect to the same one,
+    // since five such pairs are tried) means one effect is not the whole story.
+    let better_pair = scores[1..]
+        .iter()
+        .filter(|m| m.effects.len() == 2 && consistent(m) && interior(m))
+        .filter(|m| {
+            let superset = m.effects.iter().any(|e| e.name == best.effects[0].name);
+            m.chi2 < best.chi2 - if superset { LRT_1PCT } else { LRT_5PCT }
+        })
+        .min_by(|a, b| a.aicc.total_cmp(&b.aicc));
+    if let Some(pair) = better_pair {
+        let dominant = dominant_member(pb, pair);
+        return Verdict {
+            kind: VerdictKind::Partial,
+            models: vec![pair.label.clone(), dominant.clone()],
+            reason: format!(
+                "the best single effect {} (χ² = {:.2}) is beaten by the pair {} (χ² = {:.2}) by more than the likelihood-ratio threshold; \
+                 {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)",
+                best.label, best.chi2, pair.label, pair.chi2
+            ),
+            advice: Some(
+                pb.candidates.iter().filter(|c| pair.effects.iter().any(|e| e.name == c.name)).map(|c| format!("{}: {}", c.name, c.separating_measurement)).collect::<Vec<_>>().join("; "),
             ),
         };
     }

@@ -10,12 +10,10 @@
 
 use bevy_ecs::prelude::*;
 
-use super::{Effect, EffectKind, EffectParam, in_mixing};
-use crate::dynamics::phase::apply_phase;
+use super::{Effect, EffectKind, EffectParam, add_state_effect, in_mixing};
 use crate::materials::Materials;
 use crate::particles::{Inertia, Kinematic, Mass, MaterialId, Particle, Radius, sphere_mass};
 use crate::scene::Scene;
-use crate::schedule::StepSystems;
 use crate::sim::{Sim, SimPlugin};
 
 /// The density factor and whether the particles currently carry it.
@@ -51,7 +49,7 @@ pub struct DensityScalePlugin(pub f64);
 impl SimPlugin for DensityScalePlugin {
     fn build(&self, sim: &mut Sim) {
         sim.world.insert_resource(DensityScale { factor: self.0, applied: false });
-        sim.schedule.add_systems(in_mixing.pipe(apply_density_scale).in_set(StepSystems::Phase).after(apply_phase));
+        add_state_effect(sim, "density_scale", in_mixing.pipe(apply_density_scale));
     }
     fn name(&self) -> &str {
         "density_scale"

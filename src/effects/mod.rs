@@ -158,6 +158,28 @@ pub fn add_contact_effect<M>(sim: &mut Sim, name: &'static str, systems: impl In
     sim.world.resource_mut::<LastEffectSet>().0 = Some(name);
 }
 
+/// The set of one effect's state-changing systems (set `Phase`).
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct StateEffectSet(pub &'static str);
+
+#[derive(Resource, Default)]
+struct LastStateEffectSet(Option<&'static str>);
+
+/// Add an effect's state-changing systems to [`StepSystems::Phase`], after the phase system and after
+/// every state effect added before it (they may touch the same resources, e.g. `Materials`).
+pub fn add_state_effect<M>(sim: &mut Sim, name: &'static str, systems: impl IntoScheduleConfigs<ScheduleSystem, M>) {
+    let prev = sim.world.get_resource_or_insert_with(LastStateEffectSet::default).0;
+    let set = StateEffectSet(name);
+    let base = set.in_set(StepSystems::Phase).after(crate::dynamics::phase::apply_phase);
+    match prev {
+        Some(p) => sim.schedule.configure_sets(base.after(StateEffectSet(p))),
+        None => sim.schedule.configure_sets(base),
+    };
+    let systems: ScheduleConfigs<ScheduleSystem> = systems.into_configs();
+    sim.schedule.add_systems(systems.in_set(set));
+    sim.world.resource_mut::<LastStateEffectSet>().0 = Some(name);
+}
+
 /// The scene's effects that act on the instrument, applied to a simulated shaft power \[W\] and mean
 /// torque \[N·m\] (signed; its magnitude is used).
 pub fn observed_power_w(scene: &Scene, registry: &EffectRegistry, shaft_power_w: f64, torque_nm: f64) -> f64 {

@@ -7,13 +7,11 @@
 
 use bevy_ecs::prelude::*;
 
-use super::{Effect, EffectKind, EffectParam, in_mixing};
-use crate::dynamics::phase::apply_phase;
+use super::{Effect, EffectKind, EffectParam, add_state_effect, in_mixing};
 use crate::geometry::WallPart;
 use crate::materials::Materials;
 use crate::particles::{MaterialId, Particle};
 use crate::scene::Scene;
-use crate::schedule::StepSystems;
 use crate::sim::{Sim, SimPlugin};
 
 /// The particle–wall friction coefficient and the values it replaced.
@@ -66,7 +64,7 @@ pub struct WallFrictionPlugin(pub f64);
 impl SimPlugin for WallFrictionPlugin {
     fn build(&self, sim: &mut Sim) {
         sim.world.insert_resource(WallFriction { mu_w: self.0, saved: Vec::new(), applied: false });
-        sim.schedule.add_systems(in_mixing.pipe(apply_wall_friction).in_set(StepSystems::Phase).after(apply_phase));
+        add_state_effect(sim, "wall_friction", in_mixing.pipe(apply_wall_friction));
     }
     fn name(&self) -> &str {
         "wall_friction"
