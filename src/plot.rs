@@ -47,7 +47,13 @@ pub struct Series<'a> {
 }
 
 /// Draw series on any plotters backend.
-pub fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<(), String>
+pub fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
@@ -85,11 +91,16 @@ where
                 .map_err(e)?;
         }
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).position(SeriesLabelPosition::UpperLeft).draw().map_err(e)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(e)?;
     root.present().map_err(e)?;
     Ok(())
 }
-
 
 /// Draw `series` to `stem.svg` and `stem.png` in `dir`; returns the files.
 pub fn save(dir: &Path, stem: &str, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<Vec<PathBuf>, String> {
@@ -148,6 +159,13 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>, String> {
             dashed: false,
         })
         .collect();
-    files.extend(save(dir, "torque", &format!("{}: shaft torque while measuring", r.scene), "time since start of measurement [s]", "torque [N·m]", &torque)?);
+    files.extend(save(
+        dir,
+        "torque",
+        &format!("{}: shaft torque while measuring", r.scene),
+        "time since start of measurement [s]",
+        "torque [N·m]",
+        &torque,
+    )?);
     Ok(files)
 }

@@ -16,8 +16,7 @@ fn run_with(threads: usize, skin_factor: f64) -> (Vec<u64>, Vec<u64>) {
 
 fn run_scene(threads: usize, skin_factor: f64, effects: &[(&str, f64)]) -> (Vec<u64>, Vec<u64>) {
     let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
-    scene.file.effects =
-        effects.iter().map(|(n, v)| grist::scene::schema::EffectSpec { name: n.to_string(), value: *v }).collect();
+    scene.file.effects = effects.iter().map(|(n, v)| grist::scene::schema::EffectSpec { name: n.to_string(), value: *v }).collect();
     scene.file.deposition.max_time_s = 0.15;
     scene.file.neighbor.skin_factor = skin_factor;
     let mut opts = RunOptions::from_scene(&scene);
@@ -60,7 +59,8 @@ fn verlet_skin_does_not_change_results() {
 /// thread-count independent, and different from the baseline.
 #[test]
 fn effects_keep_one_and_two_threads_bitwise_identical() {
-    let all = [("rolling_resistance", 0.1), ("restitution", 0.5), ("capillary_cohesion", 20.0), ("density_scale", 1.5), ("wall_friction", 0.5)];
+    let all =
+        [("rolling_resistance", 0.1), ("restitution", 0.5), ("capillary_cohesion", 20.0), ("density_scale", 1.5), ("wall_friction", 0.5)];
     let (s1, t1) = run_scene(1, 0.5, &all);
     let (s2, t2) = run_scene(2, 0.5, &all);
     assert!(s1 == s2, "state with effects depends on the thread count");

@@ -133,7 +133,8 @@ fn twin_experiments_on_the_test_scene() {
         // named; or ambiguous between the hidden effect and one whose signature step 4 flagged as not
         // separable from it with these five speeds (the workflow then names both and the measurement that
         // separates them) — never a confident wrong name
-        let not_separable = |a: &str, b: &str| d.collinearity.iter().any(|c| !c.separable && ((c.a == a && c.b == b) || (c.a == b && c.b == a)));
+        let not_separable =
+            |a: &str, b: &str| d.collinearity.iter().any(|c| !c.separable && ((c.a == a && c.b == b) || (c.a == b && c.b == a)));
         let ok = match d.verdict.kind {
             VerdictKind::Named => d.verdict.models == vec![effect.to_string()],
             VerdictKind::Ambiguous => {
@@ -159,7 +160,10 @@ fn twin_experiments_on_the_test_scene() {
     }
     // negative control 1: nothing hidden
     let d = experiment("nothing", &[], None, false);
-    summary.push(format!("nothing hidden: {:?} {:?} (baseline χ² {:.2}, p {:.3})", d.verdict.kind, d.verdict.models, d.residuals.chi2, d.residuals.p_value));
+    summary.push(format!(
+        "nothing hidden: {:?} {:?} (baseline χ² {:.2}, p {:.3})",
+        d.verdict.kind, d.verdict.models, d.residuals.chi2, d.residuals.p_value
+    ));
     println!("{}", summary.last().unwrap());
     assert!(matches!(d.verdict.kind, VerdictKind::NoDiscrepancy | VerdictKind::None), "{:?}", d.verdict);
     // negative control 2: the hidden effect is not in the library
@@ -193,7 +197,17 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     let scene = dir.join("scene.ron");
     std::fs::write(&scene, text).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_grist"))
-        .args(["discover", scene.to_str().unwrap(), "--spinup-revs", "0.25", "--measure-revs", "1", "--no-corrected-run", "--parallel", "2"])
+        .args([
+            "discover",
+            scene.to_str().unwrap(),
+            "--spinup-revs",
+            "0.25",
+            "--measure-revs",
+            "1",
+            "--no-corrected-run",
+            "--parallel",
+            "2",
+        ])
         .arg("--cache-dir")
         .arg(cache_dir())
         .arg("--out")

@@ -301,7 +301,9 @@ fn discover(args: DiscoverArgs) -> Result<(), RunError> {
     let effects = library_subset(&args.effects)?;
     let (measured, source) = match &args.measured {
         Some(p) => (crate::discovery::measured::read_csv(p).map_err(RunError::Other)?, p.display().to_string()),
-        None => (crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?, format!("{} experiment block", args.scene.display())),
+        None => {
+            (crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?, format!("{} experiment block", args.scene.display()))
+        }
     };
     let opts = crate::discovery::DiscoverOptions {
         measured,
@@ -345,7 +347,15 @@ fn twin(args: TwinArgs) -> Result<(), RunError> {
             return Err(bad_flag("--speeds", format!("speeds must be finite and > 0 rev/s, got {s}")));
         }
     }
-    let opts = crate::discovery::TwinOptions { hide, noise_rel: args.noise, seed: args.seed, speeds, jobs, threads: args.run.threads, out_dir: args.out.clone() };
+    let opts = crate::discovery::TwinOptions {
+        hide,
+        noise_rel: args.noise,
+        seed: args.seed,
+        speeds,
+        jobs,
+        threads: args.run.threads,
+        out_dir: args.out.clone(),
+    };
     let pts = crate::discovery::twin(&scene, &opts)?;
     println!("rev/s | synthetic power W | σ W");
     for p in &pts {
@@ -429,9 +439,12 @@ fn run(args: RunArgs) -> Result<(), RunError> {
     let measure: Vec<f64> = opts
         .speeds_rev_per_s
         .iter()
-        .map(|&speed| if args.paper_protocol && args.measure_revs.is_none() { mix.paper_protocol_time_s * speed } else { opts.measure_revs })
+        .map(
+            |&speed| if args.paper_protocol && args.measure_revs.is_none() { mix.paper_protocol_time_s * speed } else { opts.measure_revs },
+        )
         .collect();
-    let plan = crate::protocol::RunPlan { speeds_rev_per_s: opts.speeds_rev_per_s.clone(), spinup_revs: opts.spinup_revs, measure_revs: measure };
+    let plan =
+        crate::protocol::RunPlan { speeds_rev_per_s: opts.speeds_rev_per_s.clone(), spinup_revs: opts.spinup_revs, measure_revs: measure };
     let checkpoint = match args.checkpoint_every {
         None => None,
         Some(s) if !(s.is_finite() && s > 0.0) => return Err(bad_flag("--checkpoint-every", format!("must be > 0 s, got {s}"))),

@@ -146,7 +146,10 @@ impl Candidate {
         let (k, t) = Self::segment(&x[..m], theta);
         let h = x[k + 1] - x[k];
         let (t2, t3) = (t * t, t * t * t);
-        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k] + (t3 - 2.0 * t2 + t) * h * slope(k) + (-2.0 * t3 + 3.0 * t2) * y[k + 1] + (t3 - t2) * h * slope(k + 1)
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k]
+            + (t3 - 2.0 * t2 + t) * h * slope(k)
+            + (-2.0 * t3 + 3.0 * t2) * y[k + 1]
+            + (t3 - t2) * h * slope(k + 1)
     }
 
     /// Noise of the probe runs at θ, speed i: linear interpolation of their σ between the nodes around θ
@@ -416,7 +419,11 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         z2 += pb.z(&s, i).powi(2);
         rel += ((p - pb.measured_w[i]) / pb.measured_w[i]).abs();
     }
-    let label = if idx.is_empty() { "baseline".to_string() } else { idx.iter().map(|&c| pb.candidates[c].name.clone()).collect::<Vec<_>>().join("+") };
+    let label = if idx.is_empty() {
+        "baseline".to_string()
+    } else {
+        idx.iter().map(|&c| pb.candidates[c].name.clone()).collect::<Vec<_>>().join("+")
+    };
     ModelScore {
         label,
         effects,
@@ -541,7 +548,12 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
         return Verdict {
             kind: VerdictKind::NoDiscrepancy,
             models: vec![],
-            reason: format!("baseline χ² = {:.2} for {} speeds, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise", base.chi2, pb.n(), base.p_value),
+            reason: format!(
+                "baseline χ² = {:.2} for {} speeds, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise",
+                base.chi2,
+                pb.n(),
+                base.p_value
+            ),
             advice: None,
         };
     }
@@ -573,7 +585,13 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
         return Verdict {
             kind: VerdictKind::Partial,
             models: vec![best.label.clone()],
-            reason: format!("{} is the best model (AICc {:.1} vs baseline {:.1}, {:.0} % of χ² explained) but {why}", best.label, best.aicc, base.aicc, 100.0 * best.explained_fraction),
+            reason: format!(
+                "{} is the best model (AICc {:.1} vs baseline {:.1}, {:.0} % of χ² explained) but {why}",
+                best.label,
+                best.aicc,
+                base.aicc,
+                100.0 * best.explained_fraction
+            ),
             advice: None,
         };
     }
@@ -591,7 +609,12 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
                 best.label, best.chi2, best.p_value, best.aicc
             ),
             advice: Some(
-                pb.candidates.iter().filter(|c| best.effects.iter().any(|e| e.name == c.name)).map(|c| format!("{}: {}", c.name, c.separating_measurement)).collect::<Vec<_>>().join("; "),
+                pb.candidates
+                    .iter()
+                    .filter(|c| best.effects.iter().any(|e| e.name == c.name))
+                    .map(|c| format!("{}: {}", c.name, c.separating_measurement))
+                    .collect::<Vec<_>>()
+                    .join("; "),
             ),
         };
     }
@@ -617,7 +640,12 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
                 best.label, best.chi2, pair.label, pair.chi2
             ),
             advice: Some(
-                pb.candidates.iter().filter(|c| pair.effects.iter().any(|e| e.name == c.name)).map(|c| format!("{}: {}", c.name, c.separating_measurement)).collect::<Vec<_>>().join("; "),
+                pb.candidates
+                    .iter()
+                    .filter(|c| pair.effects.iter().any(|e| e.name == c.name))
+                    .map(|c| format!("{}: {}", c.name, c.separating_measurement))
+                    .collect::<Vec<_>>()
+                    .join("; "),
             ),
         };
     }
@@ -625,8 +653,13 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     let rival = ranked[1..]
         .iter()
         .copied()
-        .filter(|m| consistent(m) && (m.aicc - best.aicc < AICC_MARGIN || (m.effects.len() <= best.effects.len() && look_alike(pb, best, m))))
-        .find(|m| !m.effects.iter().all(|e| best.effects.iter().any(|b| b.name == e.name)) && !best.effects.iter().all(|b| m.effects.iter().any(|e| e.name == b.name)));
+        .filter(|m| {
+            consistent(m) && (m.aicc - best.aicc < AICC_MARGIN || (m.effects.len() <= best.effects.len() && look_alike(pb, best, m)))
+        })
+        .find(|m| {
+            !m.effects.iter().all(|e| best.effects.iter().any(|b| b.name == e.name))
+                && !best.effects.iter().all(|b| m.effects.iter().any(|e| e.name == b.name))
+        });
     if let Some(r) = rival {
         let advice = pb
             .candidates

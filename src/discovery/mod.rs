@@ -432,7 +432,13 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         );
     }
     say(p, &format!("   χ² = {:.2} for {n} speeds, p = {:.3e}", res.chi2, res.p_value));
-    say(p, &format!("   trends (best first): {}", res.trends.iter().map(|t| format!("{} AICc {:.1}", t.model, t.aicc)).collect::<Vec<_>>().join(", ")));
+    say(
+        p,
+        &format!(
+            "   trends (best first): {}",
+            res.trends.iter().map(|t| format!("{} AICc {:.1}", t.model, t.aicc)).collect::<Vec<_>>().join(", ")
+        ),
+    );
     say(p, &format!("   {}", res.reading));
 
     // steps 3-5
@@ -454,7 +460,13 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
     let col = collinearity(&pb);
     for c in col.iter().filter(|c| !c.separable) {
-        say(p, &format!("   not separable with these data: {} ~ {} (|cos| = {:.3}); to separate them measure — {}", c.a, c.b, c.cosine, c.advice));
+        say(
+            p,
+            &format!(
+                "   not separable with these data: {} ~ {} (|cos| = {:.3}); to separate them measure — {}",
+                c.a, c.b, c.cosine, c.advice
+            ),
+        );
     }
     let (models, verdict) = select(&pb);
     say(p, "\n5. fits (best AICc first)");
@@ -462,7 +474,12 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     order.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
     say(p, "   model | values | χ² | p | AICc | LOSO RMS z | LOSO mean |rel err|");
     for m in order.iter().take(12) {
-        let vals = m.effects.iter().map(|e| format!("{}={:.3}±{:.3}{}", e.param_name, e.value, e.std, if e.at_bound { "(bound)" } else { "" })).collect::<Vec<_>>().join(" ");
+        let vals = m
+            .effects
+            .iter()
+            .map(|e| format!("{}={:.3}±{:.3}{}", e.param_name, e.value, e.std, if e.at_bound { "(bound)" } else { "" }))
+            .collect::<Vec<_>>()
+            .join(" ");
         say(
             p,
             &format!(
@@ -485,7 +502,9 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
 
     // step 6: add the named (or dominant partial) effect and run it with a new seed
     let chosen: Option<&ModelScore> = match verdict.kind {
-        VerdictKind::Named | VerdictKind::Partial | VerdictKind::Ambiguous => models.iter().find(|m| Some(&m.label) == verdict.models.first()),
+        VerdictKind::Named | VerdictKind::Partial | VerdictKind::Ambiguous => {
+            models.iter().find(|m| Some(&m.label) == verdict.models.first())
+        }
         _ => None,
     };
     let corrected_effects: Vec<EffectSpec> = chosen
@@ -569,7 +588,16 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         Ok(files) => say(p, &format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "))),
         Err(e) => tracing::warn!("plot not written: {e}"),
     }
-    say(p, &format!("wrote {}/discovery.json ({} simulations run, {} from cache, {:.0} s)", o.out_dir.display(), d.simulations_run, d.simulations_cached, d.wall_time_s));
+    say(
+        p,
+        &format!(
+            "wrote {}/discovery.json ({} simulations run, {} from cache, {:.0} s)",
+            o.out_dir.display(),
+            d.simulations_run,
+            d.simulations_cached,
+            d.wall_time_s
+        ),
+    );
     Ok(d)
 }
 
@@ -623,7 +651,8 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
         return Err(RunError::Other(format!("--noise: must be >= 0, got {}", o.noise_rel)));
     }
     ensure_bed(scene, &o.jobs, o.threads)?;
-    let engine: Vec<EffectSpec> = o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
+    let engine: Vec<EffectSpec> =
+        o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
     let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
     let pts = run_jobs(scene, &jobs, &o.jobs)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(o.seed);

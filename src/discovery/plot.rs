@@ -13,7 +13,8 @@ pub fn power_plot(d: &Discovery, dir: &Path) -> Result<Vec<PathBuf>, String> {
     let err: Vec<f64> = d.residuals.rows.iter().map(|r| r.measured_std_w).collect();
     let baseline: Vec<(f64, f64)> = d.residuals.rows.iter().map(|r| (r.rev_per_s, r.simulated_w)).collect();
     let corrected: Vec<(f64, f64)> = d.table.iter().map(|r| (r.rev_per_s, r.corrected_w)).collect();
-    let corrected_label = format!("corrected ({})", d.corrected_effects.iter().map(|e| format!("{} = {}", e.name, e.value)).collect::<Vec<_>>().join(", "));
+    let corrected_label =
+        format!("corrected ({})", d.corrected_effects.iter().map(|e| format!("{} = {}", e.name, e.value)).collect::<Vec<_>>().join(", "));
     let mut series = vec![
         Series { label: "measured", color: RGBColor(20, 20, 20), points: measured, err, dashed: false },
         Series { label: "baseline model", color: RGBColor(200, 60, 40), points: baseline, err: vec![], dashed: true },

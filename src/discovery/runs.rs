@@ -88,7 +88,15 @@ pub fn with_effects(scene: &Scene, effects: &[EffectSpec]) -> Scene {
 }
 
 fn job_key(scene: &Scene, job: &Job, o: &JobOptions) -> u64 {
-    let parts = (bed_key(scene), &job.effects, job.rev_per_s.to_bits(), o.spinup_revs.to_bits(), o.measure_revs.to_bits(), &scene.file.mixing, job.replicate);
+    let parts = (
+        bed_key(scene),
+        &job.effects,
+        job.rev_per_s.to_bits(),
+        o.spinup_revs.to_bits(),
+        o.measure_revs.to_bits(),
+        &scene.file.mixing,
+        job.replicate,
+    );
     fnv1a(ron::to_string(&parts).expect("job parts serialise").as_bytes())
 }
 

@@ -82,11 +82,7 @@ pub fn weighted_lsq(x: &[Vec<f64>], y: &[f64], sigma: &[f64]) -> (Vec<f64>, f64)
         1 => vec![if a[0][0] != 0.0 { b[0] / a[0][0] } else { 0.0 }],
         2 => {
             let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-            if det == 0.0 {
-                vec![0.0, 0.0]
-            } else {
-                vec![(b[0] * a[1][1] - b[1] * a[0][1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det]
-            }
+            if det == 0.0 { vec![0.0, 0.0] } else { vec![(b[0] * a[1][1] - b[1] * a[0][1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det] }
         }
         _ => panic!("weighted_lsq supports 1 or 2 columns"),
     };

@@ -34,8 +34,14 @@ pub const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
 pub fn power_w(omega: f64, set: &[(&str, f64)]) -> f64 {
     let get = |n: &str, off: f64| set.iter().find(|(k, _)| *k == n).map(|(_, v)| *v).unwrap_or(off);
     let mu_w0 = 40.1f64.to_radians().tan();
-    let (mu_r, f, e, bo, mu_w, c) =
-        (get("rolling_resistance", 0.0), get("density_scale", 1.0), get("restitution", 1.0), get("capillary_cohesion", 0.0), get("wall_friction", mu_w0), get("drive_losses", 0.0));
+    let (mu_r, f, e, bo, mu_w, c) = (
+        get("rolling_resistance", 0.0),
+        get("density_scale", 1.0),
+        get("restitution", 1.0),
+        get("capillary_cohesion", 0.0),
+        get("wall_friction", mu_w0),
+        get("drive_losses", 0.0),
+    );
     let t_f = A_NM * f * (1.0 + 8.0 * mu_r) * (0.7 + 0.3 * mu_w / mu_w0);
     let cc = B_WS3 * f * (1.0 + 2.0 * (1.0 - e));
     let t_cap = 0.08 * A_NM * bo / (1.0 + omega / OMEGA_C);
@@ -62,7 +68,15 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Pro
         })
         .collect();
     let n = SPEEDS.len();
-    Problem { omega_rad_per_s: omega, measured_w, meas_std_w: sigma_w.clone(), base_std_w: vec![0.0; n], sigma_w, baseline_w: base, candidates }
+    Problem {
+        omega_rad_per_s: omega,
+        measured_w,
+        meas_std_w: sigma_w.clone(),
+        base_std_w: vec![0.0; n],
+        sigma_w,
+        baseline_w: base,
+        candidates,
+    }
 }
 
 /// How the verdict of one draw relates to the truth.
@@ -150,7 +164,13 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                         VerdictKind::None => Outcome::None,
                     };
                     let fitted = (outcome == Outcome::NamedRight)
-                        .then(|| models.iter().find(|m| m.label == first).and_then(|m| m.effects.iter().find(|e| e.name == truth)).map(|e| e.value))
+                        .then(|| {
+                            models
+                                .iter()
+                                .find(|m| m.label == first)
+                                .and_then(|m| m.effects.iter().find(|e| e.name == truth))
+                                .map(|e| e.value)
+                        })
                         .flatten();
                     (outcome, fitted)
                 })

@@ -72,7 +72,13 @@ pub fn remap_bridges(list: Res<NeighborList>, mut cap: ResMut<Capillary>) {
 
 /// Bridge forces (set `Effects`, mixing only): touching pairs get F_max on top of the law's force; bridged
 /// pairs apart by less than S_c get Willett's force in their (otherwise empty) slot; the rest hold zero.
-pub fn apply_capillary(cache: Res<ParticleCache>, list: Res<NeighborList>, ctl: Res<StepControl>, mut cap: ResMut<Capillary>, mut pc: ResMut<PairContacts>) {
+pub fn apply_capillary(
+    cache: Res<ParticleCache>,
+    list: Res<NeighborList>,
+    ctl: Res<StepControl>,
+    mut cap: ResMut<Capillary>,
+    mut pc: ResMut<PairContacts>,
+) {
     let cap = &mut *cap;
     if cap.last_step.is_some_and(|s| ctl.step <= s) || cap.bridged.len() != list.pairs.len() {
         // a restored bed (or a list we did not see built): bridges start again from the contacts

@@ -65,7 +65,9 @@ impl VtkSeries {
 
     /// The `.pvd` collection: particles as part 0, surfaces as part 1 of every time step.
     pub fn pvd(&self) -> String {
-        let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n<Collection>\n");
+        let mut s = String::from(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n<Collection>\n",
+        );
         for (t, p, w) in &self.frames {
             let _ = writeln!(s, "<DataSet timestep=\"{t:.9e}\" part=\"0\" file=\"{p}\"/>");
             let _ = writeln!(s, "<DataSet timestep=\"{t:.9e}\" part=\"1\" file=\"{w}\"/>");
@@ -112,7 +114,9 @@ pub fn particles_vtu(world: &World) -> String {
     let c = world.resource::<ParticleCache>();
     let n = c.len();
     let (bonds, contacts) = counts(world, n);
-    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n",
+    );
     let _ = writeln!(s, "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">");
     s.push_str("<PointData Scalars=\"radius\" Vectors=\"velocity\">\n");
     data_array(&mut s, "radius", 1, c.radius.iter().copied());
@@ -155,7 +159,13 @@ pub fn triangulate(shape: &Shape, drum: &DrumBox, out_pts: &mut Vec<DVec3>, out_
             let c = centre - normal * (centre - point).dot(normal);
             let (t1, t2) = normal.any_orthonormal_pair();
             let half = 0.5 * (l * l + 4.0 * w * w + (h + w) * (h + w)).sqrt();
-            let (a, b) = if normal.x.abs() > 0.9 { (DVec3::Y * w, DVec3::Z * 0.5 * (h + w)) } else if normal.z.abs() > 0.9 { (DVec3::X * 0.5 * l, DVec3::Y * w) } else { (t1 * half, t2 * half) };
+            let (a, b) = if normal.x.abs() > 0.9 {
+                (DVec3::Y * w, DVec3::Z * 0.5 * (h + w))
+            } else if normal.z.abs() > 0.9 {
+                (DVec3::X * 0.5 * l, DVec3::Y * w)
+            } else {
+                (t1 * half, t2 * half)
+            };
             quad([c - a - b, c + a - b, c + a + b, c - a + b], out_pts, out_tri);
         }
         Shape::Trough { radius_m: r } => {
@@ -191,7 +201,8 @@ pub fn surfaces_vtp(walls: &Walls, drum: &DrumBox) -> String {
         triangulate(&w.shape, drum, &mut pts, &mut tri);
         part.extend(std::iter::repeat_n(id as f64, tri.len() - before));
     }
-    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    let mut s =
+        String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
     let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfPolys=\"{}\">", pts.len(), tri.len());
     s.push_str("<CellData Scalars=\"part\">\n");
     data_array(&mut s, "part", 1, part.into_iter());

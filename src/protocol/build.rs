@@ -36,8 +36,9 @@ pub fn build_empty(scene: &Scene, registry: &LawRegistry) -> Result<Sim, SceneEr
     let effects = EffectRegistry::default();
     for (k, spec) in f.effects.iter().enumerate() {
         let field = format!("effects[{k}]");
-        let effect =
-            effects.get(&spec.name).ok_or_else(|| SceneError::field(&field, format!("unknown effect {:?}", spec.name)).in_file(&scene.path))?;
+        let effect = effects
+            .get(&spec.name)
+            .ok_or_else(|| SceneError::field(&field, format!("unknown effect {:?}", spec.name)).in_file(&scene.path))?;
         if let Some(plugin) = effect.plugin(spec.value, scene).map_err(|e| SceneError::field(&field, e).in_file(&scene.path))? {
             sim.add_plugin(plugin.as_ref());
         }

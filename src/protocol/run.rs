@@ -420,7 +420,12 @@ pub fn mix_from(
     Ok(SpeedResult {
         rev_per_s,
         power_w,
-        observed_power_w: crate::effects::observed_power_w(scene, &crate::effects::EffectRegistry::default(), power_w, log.mean_torque_nm()),
+        observed_power_w: crate::effects::observed_power_w(
+            scene,
+            &crate::effects::EffectRegistry::default(),
+            power_w,
+            log.mean_torque_nm(),
+        ),
         power_std_w: (log.window_means_w.len() >= 2).then(|| log.window_std_w()),
         torque_nm: log.mean_torque_nm(),
         window_s: mix.window_s,

@@ -255,7 +255,9 @@ impl Scene {
         if let Some(e) = &f.experiment {
             p.require(!e.points.is_empty(), "experiment.points", || "must list at least one point".into());
             if let Some(fr) = e.fill_fraction {
-                p.require(fr.is_finite() && fr > 0.0 && fr <= 1.0, "experiment.fill_fraction", || format!("must be within (0, 1], got {fr}"));
+                p.require(fr.is_finite() && fr > 0.0 && fr <= 1.0, "experiment.fill_fraction", || {
+                    format!("must be within (0, 1], got {fr}")
+                });
             }
             let speeds: Vec<f64> = e.points.iter().map(|x| x.rev_per_s).collect();
             check_speeds(&mut p, "experiment.points", &speeds);
@@ -270,16 +272,17 @@ impl Scene {
         for (k, spec) in f.effects.iter().enumerate() {
             let at = |field: &str| format!("effects[{k}].{field}");
             match effects.get(&spec.name) {
-                None => p.errors.push(SceneError::field(
-                    &at("name"),
-                    format!("unknown effect {:?}; known: {}", spec.name, effects.names().join(", ")),
-                )),
+                None => p
+                    .errors
+                    .push(SceneError::field(&at("name"), format!("unknown effect {:?}; known: {}", spec.name, effects.names().join(", ")))),
                 Some(e) => {
                     let par = e.param();
                     p.require(par.contains(spec.value), &at("value"), || {
                         format!("{} {} must be within [{}, {}] {}, got {}", spec.name, par.name, par.min, par.max, par.unit, spec.value)
                     });
-                    p.require(f.effects[..k].iter().all(|o| o.name != spec.name), &at("name"), || format!("effect {:?} listed twice", spec.name));
+                    p.require(f.effects[..k].iter().all(|o| o.name != spec.name), &at("name"), || {
+                        format!("effect {:?} listed twice", spec.name)
+                    });
                     if par.contains(spec.value)
                         && let Err(msg) = e.plugin(spec.value, self)
                     {
