@@ -495,12 +495,11 @@ pub fn run_protocol(
         }
     };
     let law = sim.world.resource::<ActiveLaw>().name;
-    let save = |sim: &mut Sim, results: &[SpeedResult], current: Option<(Snapshot, MixProgress)>| -> Result<(), RunError> {
+    let save = |results: &[SpeedResult], current: Option<(Snapshot, MixProgress)>| -> Result<(), RunError> {
         let Some(path) = checkpoint else { return Ok(()) };
         let c = Checkpoint::new(scene, plan, &dep, &bed, &snap, results, current);
         c.save(path).map_err(RunError::Other)?;
         tracing::info!(file = %path.display(), speeds_done = results.len(), "checkpoint written");
-        let _ = sim;
         Ok(())
     };
     for k in results.len()..plan.speeds_rev_per_s.len() {
@@ -512,7 +511,7 @@ pub fn run_protocol(
         let done_so_far = results.clone();
         let mut hook = |sim: &mut Sim, p: &MixProgress| -> Result<(), RunError> {
             let state = Snapshot::capture(sim, key);
-            save(sim, &done_so_far, Some((state, p.clone())))?;
+            save(&done_so_far, Some((state, p.clone())))?;
             if opts.stop_after_checkpoint {
                 return Err(RunError::Other(format!("stopped after a checkpoint at {speed} rev/s, step {} (as asked)", p.done_steps)));
             }
@@ -532,7 +531,7 @@ pub fn run_protocol(
         };
         tracing::info!(rev_per_s = speed, power_w = r.power_w, "speed done");
         results.push(r);
-        save(&mut sim, &results, None)?;
+        save(&results, None)?;
     }
     Ok(RunOutcome { bed, deposition: dep, law, results })
 }
