@@ -541,6 +541,29 @@ fn dominant_member(pb: &Problem, m: &ModelScore) -> String {
     m.effects.iter().max_by(|a, b| size(a).total_cmp(&size(b))).map(|e| e.name.clone()).unwrap_or_default()
 }
 
+/// The separating measurements of the candidates among `effects`, in library order.
+fn separating_advice<'a>(pb: &Problem, effects: impl Iterator<Item = &'a FittedEffect> + Clone) -> String {
+    pb.candidates
+        .iter()
+        .filter(|c| effects.clone().any(|e| e.name == c.name))
+        .map(|c| format!("{}: {}", c.name, c.separating_measurement))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// A two-effect model as the answer: `partial`, with the pair and its dominant member named.
+fn pair_partial(pb: &Problem, pair: &ModelScore, why: String) -> Verdict {
+    let dominant = dominant_member(pb, pair);
+    Verdict {
+        kind: VerdictKind::Partial,
+        models: vec![pair.label.clone(), dominant.clone()],
+        reason: format!(
+            "{why}; {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)"
+        ),
+        advice: Some(separating_advice(pb, pair.effects.iter())),
+    }
+}
+
 /// Decide from the scored models (`scores[0]` is the baseline).
 pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     let base = &scores[0];
@@ -599,24 +622,14 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     // member: an effect outside the library can imitate a pair of library effects, and the power curve
     // alone cannot tell the difference.
     if best.effects.len() == 2 {
-        let dominant = dominant_member(pb, best);
-        return Verdict {
-            kind: VerdictKind::Partial,
-            models: vec![best.label.clone(), dominant.clone()],
-            reason: format!(
-                "the pair {} explains the data (χ² = {:.2}, p = {:.3}, AICc {:.1}, ≥ {AICC_MARGIN} better than any single effect); \
-                 {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)",
+        return pair_partial(
+            pb,
+            best,
+            format!(
+                "the pair {} explains the data (χ² = {:.2}, p = {:.3}, AICc {:.1}, ≥ {AICC_MARGIN} better than any single effect)",
                 best.label, best.chi2, best.p_value, best.aicc
             ),
-            advice: Some(
-                pb.candidates
-                    .iter()
-                    .filter(|c| best.effects.iter().any(|e| e.name == c.name))
-                    .map(|c| format!("{}: {}", c.name, c.separating_measurement))
-                    .collect::<Vec<_>>()
-                    .join("; "),
-            ),
-        };
+        );
     }
     // A pair that fits significantly better than the best single (likelihood-ratio threshold for one
     // more parameter: χ²₁ at 5 %, or at 1 % when the pair only adds a second effect to the same one,
@@ -630,24 +643,14 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
         })
         .min_by(|a, b| a.aicc.total_cmp(&b.aicc));
     if let Some(pair) = better_pair {
-        let dominant = dominant_member(pb, pair);
-        return Verdict {
-            kind: VerdictKind::Partial,
-            models: vec![pair.label.clone(), dominant.clone()],
-            reason: format!(
-                "the best single effect {} (χ² = {:.2}) is beaten by the pair {} (χ² = {:.2}) by more than the likelihood-ratio threshold; \
-                 {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)",
+        return pair_partial(
+            pb,
+            pair,
+            format!(
+                "the best single effect {} (χ² = {:.2}) is beaten by the pair {} (χ² = {:.2}) by more than the likelihood-ratio threshold",
                 best.label, best.chi2, pair.label, pair.chi2
             ),
-            advice: Some(
-                pb.candidates
-                    .iter()
-                    .filter(|c| pair.effects.iter().any(|e| e.name == c.name))
-                    .map(|c| format!("{}: {}", c.name, c.separating_measurement))
-                    .collect::<Vec<_>>()
-                    .join("; "),
-            ),
-        };
+        );
     }
     // A rival: another good model, within the margin, that is not a superset of the best.
     let rival = ranked[1..]
@@ -661,13 +664,7 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
                 && !best.effects.iter().all(|b| m.effects.iter().any(|e| e.name == b.name))
         });
     if let Some(r) = rival {
-        let advice = pb
-            .candidates
-            .iter()
-            .filter(|c| best.effects.iter().chain(&r.effects).any(|e| e.name == c.name))
-            .map(|c| format!("{}: {}", c.name, c.separating_measurement))
-            .collect::<Vec<_>>()
-            .join("; ");
+        let advice = separating_advice(pb, best.effects.iter().chain(&r.effects));
         return Verdict {
             kind: VerdictKind::Ambiguous,
             models: vec![best.label.clone(), r.label.clone()],

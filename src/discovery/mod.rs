@@ -334,13 +334,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     say(p, &format!("grist discover: scene {} against {} ({} speeds)", scene.file.name, o.measured_source, n));
 
     // the shared bed, then baseline and probe runs (common random numbers)
-    ensure_bed(scene, &o.jobs, o.threads)?;
-    let bed = {
-        let mut ro = crate::protocol::RunOptions::from_scene(scene);
-        ro.cache_dir = o.jobs.cache_dir.clone();
-        let (sim, _, _) = crate::protocol::deposit_and_bond(scene, &crate::contact_laws::LawRegistry::default(), &ro)?;
-        crate::protocol::report::BedFacts::measure(scene, sim.world.resource::<crate::particles::ParticleCache>())
-    };
+    let (_, bed) = ensure_bed(scene, &o.jobs, o.threads)?;
     let mut candidates: Vec<Candidate> = o
         .effects
         .iter()

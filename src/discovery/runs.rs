@@ -104,13 +104,19 @@ fn cached_path(dir: &Path, key: u64) -> PathBuf {
     dir.join("runs").join(format!("run-{key:016x}.json"))
 }
 
-/// Deposit (or load) the scene's bed once, so parallel jobs all find it in the cache.
-pub fn ensure_bed(scene: &Scene, o: &JobOptions, threads: Option<usize>) -> Result<crate::protocol::DepositionStats, RunError> {
+/// Deposit (or load) the scene's bed once, so parallel jobs all find it in the cache; returns the
+/// deposition and the measured bed.
+pub fn ensure_bed(
+    scene: &Scene,
+    o: &JobOptions,
+    threads: Option<usize>,
+) -> Result<(crate::protocol::DepositionStats, crate::protocol::report::BedFacts), RunError> {
     let mut ro = RunOptions::from_scene(scene);
     ro.cache_dir = o.cache_dir.clone();
     ro.threads = threads;
-    let (_, _, stats) = deposit_and_bond(&with_effects(scene, &[]), &LawRegistry::default(), &ro)?;
-    Ok(stats)
+    let (sim, _, stats) = deposit_and_bond(&with_effects(scene, &[]), &LawRegistry::default(), &ro)?;
+    let bed = crate::protocol::report::BedFacts::measure(scene, sim.world.resource::<crate::particles::ParticleCache>());
+    Ok((stats, bed))
 }
 
 fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunError> {
