@@ -24,5 +24,6 @@ pub mod protocol;
 pub mod scene;
 pub mod schedule;
 pub mod sim;
+pub mod sweep;
 
 pub use sim::{Sim, SimPlugin};

@@ -39,6 +39,13 @@ pub enum Command {
         /// Output folder of `grist run` (holding report.json).
         dir: PathBuf,
     },
+    /// Expand a grid of scene variants into cases (`grist run DIR --case K`) and emit job lists.
+    Sweep(SweepArgs),
+    /// Merge the reports of a sweep's finished cases into DIR/results.csv.
+    Collect {
+        /// Sweep folder written by `grist sweep`.
+        dir: PathBuf,
+    },
     /// Validate a scene and print derived quantities and warnings.
     Check {
         /// Scene file (RON).
@@ -49,8 +56,11 @@ pub enum Command {
 /// Arguments of `grist run`.
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Scene file (RON).
+    /// Scene file (RON); with `--case`, the sweep folder.
     pub scene: PathBuf,
+    /// Run case K of the sweep folder given as SCENE (its scene.ron; output into the case folder).
+    #[arg(long)]
+    pub case: Option<usize>,
     /// Speeds in rev/s, comma-separated (default: the scene's `mixing.speeds_rev_per_s`).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub speeds: Option<Vec<f64>>,
@@ -67,9 +77,9 @@ pub struct RunArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Output folder for power.csv and report.json.
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
+    /// Output folder for power.csv and report.json (default: `out`, or the case folder with `--case`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Folder of cached deposited beds.
     #[arg(long, default_value = ".grist_cache")]
     pub cache_dir: PathBuf,
@@ -94,6 +104,41 @@ pub struct RunArgs {
     /// Stop right after the first mid-speed checkpoint (for tests and for jobs that must end early).
     #[arg(long, hide = true)]
     pub stop_after_checkpoint: bool,
+}
+
+/// Arguments of `grist sweep`.
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Base scene file (RON).
+    pub scene: PathBuf,
+    /// One axis of the grid, `PATH=V1,V2,…` (repeat for more axes; the last varies fastest).
+    /// PATH is a scene field (`materials[0].friction_angle_deg`, `time_step.Fixed.dt_s`) or `effects.NAME`.
+    #[arg(long = "set", required = true)]
+    pub set: Vec<String>,
+    /// Sweep folder to write (sweep.json, case_K/scene.ron, job lists).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Job lists to write: `parallel` (jobs.txt + run_parallel.sh), `slurm` (slurm.sh); comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub emit: Vec<String>,
+    /// Threads per case in the emitted jobs.
+    #[arg(long, default_value_t = 1)]
+    pub threads_per_case: usize,
+    /// grist executable the emitted jobs call (default: this one).
+    #[arg(long)]
+    pub grist: Option<PathBuf>,
+    /// Bed cache shared by the cases (default: OUT/cache).
+    #[arg(long)]
+    pub cache_dir: Option<PathBuf>,
+    /// Slurm wall-time limit per case.
+    #[arg(long, default_value = "12:00:00")]
+    pub slurm_time: String,
+    /// Slurm partition.
+    #[arg(long)]
+    pub slurm_partition: Option<String>,
+    /// Extra `grist run` flags for every case, after `--` (e.g. `-- --measure-revs 2`).
+    #[arg(last = true, allow_hyphen_values = true)]
+    pub run_args: Vec<String>,
 }
 
 /// Arguments of `grist resume`.
@@ -239,6 +284,19 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Run(args) => run(args).map_err(|e| e.to_string()),
         Command::Check { scene } => check(&scene),
+        Command::Sweep(args) => sweep(args),
+        Command::Collect { dir } => {
+            let c = crate::sweep::collect(&dir)?;
+            println!("wrote {} ({} rows from {} cases)", c.csv.display(), c.rows, c.done.len());
+            if !c.missing.is_empty() {
+                eprintln!(
+                    "warning: {} case(s) have no report.json yet (not run, running or failed; see their log.txt): {}",
+                    c.missing.len(),
+                    c.missing.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
+                );
+            }
+            Ok(())
+        }
         Command::Bench(args) => bench(args).map_err(|e| e.to_string()),
         Command::Discover(args) => discover(args).map_err(|e| e.to_string()),
         Command::Twin(args) => twin(args).map_err(|e| e.to_string()),
@@ -392,8 +450,80 @@ fn bad_flag(flag: &str, msg: String) -> RunError {
     RunError::Other(format!("{flag}: {msg}"))
 }
 
+fn sweep(args: SweepArgs) -> Result<(), String> {
+    let base = load_scene(&args.scene).map_err(|e| e.to_string())?;
+    let axes = args.set.iter().map(|s| crate::sweep::parse_axis(s)).collect::<Result<Vec<_>, _>>()?;
+    if args.threads_per_case == 0 {
+        return Err("--threads-per-case: must be at least 1".into());
+    }
+    for e in &args.emit {
+        if !matches!(e.as_str(), "parallel" | "slurm") {
+            return Err(format!("--emit: unknown job list {e:?}; expected parallel or slurm"));
+        }
+    }
+    // Validate the run flags now rather than in every job.
+    let mut probe = vec!["grist".to_string(), "run".into(), args.scene.display().to_string()];
+    probe.extend(args.run_args.iter().cloned());
+    if let Err(e) = Cli::try_parse_from(&probe) {
+        return Err(format!("run flags after `--`: {}", e.to_string().lines().next().unwrap_or("invalid")));
+    }
+    for reserved in ["--case", "--out", "--threads", "--cache-dir"] {
+        if args.run_args.iter().any(|a| a == reserved || a.starts_with(&format!("{reserved}="))) {
+            return Err(format!("run flags after `--`: {reserved} is set by the sweep itself"));
+        }
+    }
+    let m = crate::sweep::write_sweep(&base, &axes, &args.out)?;
+    let dir = std::fs::canonicalize(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    println!("wrote {} cases to {} ({})", m.cases.len(), dir.display(), crate::sweep::MANIFEST);
+    for c in &m.cases {
+        println!("  {} {}", c.dir, crate::sweep::describe(&c.settings));
+    }
+    let grist = match &args.grist {
+        Some(g) => g.clone(),
+        None => std::env::current_exe().map_err(|e| format!("cannot find the grist executable: {e}; pass --grist"))?,
+    };
+    let o = crate::sweep::emit::EmitOptions {
+        grist,
+        threads_per_case: args.threads_per_case,
+        run_args: args.run_args.clone(),
+        cache_dir: match &args.cache_dir {
+            Some(c) => std::path::absolute(c).map_err(|e| format!("{}: {e}", c.display()))?,
+            None => dir.join("cache"),
+        },
+        slurm_time: args.slurm_time.clone(),
+        slurm_partition: args.slurm_partition.clone(),
+    };
+    for e in &args.emit {
+        let files = match e.as_str() {
+            "parallel" => crate::sweep::emit::emit_parallel(&m, &dir, &o)?,
+            _ => crate::sweep::emit::emit_slurm(&m, &dir, &o)?,
+        };
+        println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
+    }
+    if args.emit.is_empty() {
+        println!("run a case with: grist run {} --case K; then grist collect {}", dir.display(), dir.display());
+    }
+    Ok(())
+}
+
+/// The scene and output folder of `grist run`: a scene file, or case K of a sweep folder.
+fn run_target(args: &RunArgs) -> Result<(Scene, PathBuf), RunError> {
+    let is_sweep = args.scene.is_dir() || args.scene.file_name().is_some_and(|n| n == crate::sweep::MANIFEST);
+    match (args.case, is_sweep) {
+        (None, false) => Ok((load_scene(&args.scene)?, args.out.clone().unwrap_or_else(|| PathBuf::from("out")))),
+        (None, true) => Err(RunError::Other(format!("{} is a sweep folder: give --case K", args.scene.display()))),
+        (Some(_), false) => Err(bad_flag("--case", format!("{} is not a sweep folder written by `grist sweep`", args.scene.display()))),
+        (Some(k), true) => {
+            let (m, dir) = crate::sweep::Manifest::load(&args.scene).map_err(RunError::Other)?;
+            let case = m.case(k, &dir).map_err(RunError::Other)?;
+            let case_dir = dir.join(&case.dir);
+            Ok((load_scene(&case_dir.join("scene.ron"))?, args.out.clone().unwrap_or(case_dir)))
+        }
+    }
+}
+
 fn run(args: RunArgs) -> Result<(), RunError> {
-    let scene = load_scene(&args.scene)?;
+    let (scene, out) = run_target(&args)?;
     let registry = LawRegistry::default();
     let mut opts = RunOptions::from_scene(&scene);
     let mix = &scene.file.mixing;
@@ -456,12 +586,12 @@ fn run(args: RunArgs) -> Result<(), RunError> {
                 ));
             }
             opts.checkpoint_every_s = s;
-            Some(args.out.join("checkpoint.bin"))
+            Some(out.join("checkpoint.bin"))
         }
     };
     opts.stop_after_checkpoint = args.stop_after_checkpoint;
     let outcome = crate::protocol::run_protocol(&scene, &registry, &plan, &opts, checkpoint.as_deref(), None)?;
-    finish_run(&scene, outcome, threads, &args.out, args.vtk.as_deref(), args.plot)
+    finish_run(&scene, outcome, threads, &out, args.vtk.as_deref(), args.plot)
 }
 
 /// Print the table and write the report (and plots) of a finished run.
