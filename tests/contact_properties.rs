@@ -18,8 +18,8 @@ use proptest::prelude::*;
 
 const DT: f64 = 1e-6;
 
-/// Spheres of 4.8–5.4 mm radius on a jittered cubic lattice (9.4 mm ± 0.2 mm) so that every lattice
-/// neighbour overlaps by 0.1–1.8 mm, with random velocities (≤ 0.2 m/s) and spins (≤ 20 rad/s).
+/// Spheres of 4.8–5.4 mm radius on a jittered cubic lattice (9.3 mm ± 0.1 mm) so that every lattice
+/// neighbour overlaps by 0.1–1.7 mm, with random velocities (≤ 0.2 m/s) and spins (≤ 20 rad/s).
 fn cluster(seed: u64, n_side: usize) -> Vec<ParticleInit> {
     let mut s = seed | 1;
     let mut rnd = move || {
@@ -34,7 +34,7 @@ fn cluster(seed: u64, n_side: usize) -> Vec<ParticleInit> {
             for k in 0..2 {
                 let r = 0.0048 + 0.0006 * rnd();
                 let jitter = DVec3::new(rnd(), rnd(), rnd()) - 0.5;
-                let pos = DVec3::new(i as f64, j as f64, k as f64) * 0.0094 + jitter * 0.0004;
+                let pos = DVec3::new(i as f64, j as f64, k as f64) * 0.0093 + jitter * 0.0002;
                 let mut p = ParticleInit::at(pos, r, 0);
                 p.vel = (DVec3::new(rnd(), rnd(), rnd()) - 0.5) * 0.4;
                 p.ang_vel = (DVec3::new(rnd(), rnd(), rnd()) - 0.5) * 40.0;
