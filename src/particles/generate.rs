@@ -35,17 +35,37 @@ pub struct CloudSpec<'a> {
     pub obstacles: &'a [Shape],
 }
 
+/// The most lattice sites the generator scans (a few seconds of work): 2·10⁸.
+pub const MAX_LATTICE_SITES: f64 = 2e8;
+
+/// The number of lattice sites of the drum's bounding box at the spacing of `spec`
+/// (what [`generate_cloud`] may have to scan).
+pub fn lattice_sites(length_m: f64, half_width_m: f64, cover_height_m: f64, diameter_max_m: f64, spacing_factor: f64) -> f64 {
+    let s = spacing_factor * diameter_max_m;
+    (length_m / s).max(0.0) * (2.0 * half_width_m / s).max(0.0) * ((cover_height_m + half_width_m) / s).max(0.0)
+}
+
 /// Generate the cloud, or say how many sites were available.
 pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
     let r_max = 0.5 * spec.diameter_max_m;
     let s = spec.spacing_factor * spec.diameter_max_m;
     let jitter = 0.5 * (s - spec.diameter_max_m) * 0.999;
     let clearance = r_max + jitter * 3f64.sqrt();
-    let mut sites = Vec::new();
+    // Sites are generated bottom-up and the lowest `count` are kept, so the scan stops as soon as it has
+    // them: its cost follows the particle count, not the drum volume over d³ (a tiny diameter in a large
+    // drum would otherwise enumerate ~10¹⁵ sites).
+    let mut sites = Vec::with_capacity(spec.count);
     let nx = ((spec.length_m - 2.0 * clearance) / s).floor() as i64 + 1;
     let ny = ((2.0 * (spec.half_width_m - clearance)) / s).floor() as i64 + 1;
     let nz = ((spec.cover_height_m + spec.half_width_m - 2.0 * clearance) / s).floor() as i64 + 1;
-    for k in 0..nz.max(0) {
+    let total = nx.max(0) as f64 * ny.max(0) as f64 * nz.max(0) as f64;
+    if !(total <= MAX_LATTICE_SITES) {
+        return Err(format!(
+            "the generation lattice would have {total:.3e} sites (drum box / (lattice_spacing_factor · d_max)³), more than \
+             {MAX_LATTICE_SITES:.0e}: the particles are too small for this drum"
+        ));
+    }
+    'scan: for k in 0..nz.max(0) {
         let z = -spec.half_width_m + clearance + k as f64 * s;
         for j in 0..ny.max(0) {
             let y = -spec.half_width_m + clearance + j as f64 * s;
@@ -54,6 +74,9 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
                 let c = DVec3::new(x, y, z);
                 if spec.obstacles.iter().all(|o| o.nearest(c).gap_m > clearance) {
                     sites.push(c);
+                    if sites.len() == spec.count {
+                        break 'scan;
+                    }
                 }
             }
         }
@@ -65,8 +88,6 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
             spec.count
         ));
     }
-    // Lowest sites first (stable: sites were generated bottom-up).
-    sites.truncate(spec.count);
     // Order along the axis, then by height and width, for memory locality in the long drum.
     let cell = s;
     sites.sort_by(|a, b| {
@@ -90,6 +111,34 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by fuzzing the scene loader: tiny spheres in a large drum made the generator scan every lattice
+    /// site of the drum (here ~10¹⁵). Now the scan stops at `count` sites, and a lattice above
+    /// `MAX_LATTICE_SITES` is refused at once with the reason.
+    #[test]
+    fn tiny_spheres_in_a_large_drum_are_refused_at_once() {
+        let walls = [Shape::Trough { radius_m: 0.125 }];
+        let spec = CloudSpec {
+            count: 50,
+            diameter_min_m: 1e-5,
+            diameter_max_m: 1e-5,
+            spacing_factor: 1.1,
+            seed: 1,
+            length_m: 1.0,
+            half_width_m: 0.125,
+            cover_height_m: 0.15,
+            obstacles: &walls,
+        };
+        let t0 = std::time::Instant::now();
+        let e = generate_cloud(&spec).unwrap_err();
+        assert!(e.contains("too small for this drum"), "{e}");
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "refused in {:?}", t0.elapsed());
+        // 1 mm spheres in the same drum (~2.7e7 sites): generated, only the lowest layers scanned
+        let spec = CloudSpec { diameter_min_m: 1e-3, diameter_max_m: 1e-3, ..spec };
+        let a = generate_cloud(&spec).unwrap();
+        assert_eq!(a.len(), 50);
+        assert!(a.iter().all(|p| p.pos.z < -0.1), "the lowest sites: {:?}", a[0]);
+    }
 
     #[test]
     fn cloud_is_seeded_and_non_overlapping() {

@@ -9,6 +9,9 @@ use crate::effects::EffectRegistry;
 use crate::geometry::drum::drum_volume_m3;
 use crate::materials::{Material, Materials};
 
+/// The largest particle count a scene may ask for (about 20 GiB at ~1 KiB per particle).
+pub const MAX_PARTICLES: u32 = 20_000_000;
+
 /// A validated scene.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -176,6 +179,9 @@ impl Scene {
 
         let s = &f.particles;
         p.require(s.count >= 1, "particles.count", || "must be at least 1".into());
+        p.require(s.count <= MAX_PARTICLES, "particles.count", || {
+            format!("must be at most {MAX_PARTICLES} (grist's limit: about 1 KiB of memory per particle), got {}", s.count)
+        });
         p.positive("particles.diameter_min_m", s.diameter_min_m);
         p.require(s.diameter_max_m.is_finite() && s.diameter_max_m >= s.diameter_min_m, "particles.diameter_max_m", || {
             format!("must be finite and >= diameter_min_m ({}), got {}", s.diameter_min_m, s.diameter_max_m)
@@ -186,6 +192,17 @@ impl Scene {
         p.require(s.lattice_spacing_factor.is_finite() && s.lattice_spacing_factor >= 1.0, "particles.lattice_spacing_factor", || {
             format!("must be >= 1 (spheres must not overlap at generation), got {}", s.lattice_spacing_factor)
         });
+        if s.diameter_max_m > 0.0 && s.lattice_spacing_factor >= 1.0 {
+            use crate::particles::generate::{MAX_LATTICE_SITES, lattice_sites};
+            let sites = lattice_sites(d.length_m, d.trough_radius_m, d.cover_height_m, s.diameter_max_m, s.lattice_spacing_factor);
+            p.require(sites <= MAX_LATTICE_SITES, "particles.diameter_max_m", || {
+                format!(
+                    "{} m particles need a generation lattice of {sites:.3e} sites in this drum (more than {MAX_LATTICE_SITES:.0e}); \
+                     use larger particles or a smaller drum",
+                    s.diameter_max_m
+                )
+            });
+        }
         p.require(known(&s.material), "particles.material", || format!("unknown material {:?}; known: {}", s.material, names()));
         if known(&s.material) && s.diameter_min_m > 0.0 {
             let solid = s.count as f64 * std::f64::consts::PI / 6.0 * s.diameter_max_m.powi(3);
