@@ -5,6 +5,7 @@ pub mod build;
 pub mod checkpoint;
 pub mod report;
 pub mod run;
+pub mod scaling;
 pub mod snapshot;
 
 pub use build::build_sim;

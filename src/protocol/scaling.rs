@@ -1,0 +1,87 @@
+//! The scaling series (issue 3): cost per particle-step from ~4·10³ to ~2.5·10⁵ particles.
+//!
+//! Depositing 2.5·10⁵ spheres would take hours, so the series tiles a deposited bed instead: the bed of a
+//! slice is copied k times along the drum axis into a drum k times as long with k times the stations.
+//! Where the blade pattern of a copy differs from the slice's (the station angles keep advancing, and the
+//! two blades of a station have opposite tilts), the grains a blade would cut through are left out, so no
+//! copy starts with an overlap. Every copy is the same packed bed up to those few grains, so each size does
+//! the same work per particle: the cost per particle-step should be flat.
+//! The copies are bonded afresh (one setCohesionNow step), then mixed as in `grist bench`.
+
+use bevy_ecs::system::RunSystemOnce;
+
+use crate::contact_laws::LawRegistry;
+use crate::core::ParticleInit;
+use crate::dynamics::Phase;
+use crate::particles::ParticleCache;
+use crate::protocol::RunError;
+use crate::protocol::build::build_empty;
+use crate::scene::Scene;
+use crate::sim::Sim;
+
+/// `base` made `copies` times longer, with `copies` times the stations.
+pub fn tiled_scene(base: &Scene, copies: usize) -> Scene {
+    let mut file = base.file.clone();
+    file.drum.length_m *= copies as f64;
+    if let Some(a) = file.agitator.as_mut() {
+        a.stations *= copies as u32;
+    }
+    file.particles.count = (base.file.particles.count as usize * copies) as u32;
+    Scene { file, path: base.path.clone() }
+}
+
+/// A simulation of `tiled_scene(base, copies)` holding `copies` copies of the bed in `bed` (positions,
+/// velocities, spins and radii) less the grains that a wall or agitator part would cut by more than 5 % of their radius, bonded at
+/// its contacts, at rest. Returns it with the number of grains left out.
+pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &LawRegistry) -> Result<(Sim, usize), RunError> {
+    let scene = tiled_scene(base, copies);
+    let mut sim = build_empty(&scene, registry)?;
+    let obstacles = crate::protocol::build::obstacle_shapes(&scene);
+    let mat = scene.material_id(&scene.file.particles.material);
+    let shift = base.file.drum.length_m;
+    let mut left_out = 0;
+    for k in 0..copies {
+        let dx = glam::DVec3::X * (k as f64 * shift);
+        for i in 0..bed.len() {
+            let x = bed.pos[i] + dx;
+            // A grain resting on a wall overlaps it by ~1 % of its radius; one a blade cuts through, by more.
+            if obstacles.iter().any(|o| o.nearest(x).gap_m < 0.95 * bed.radius[i]) {
+                left_out += 1;
+                continue;
+            }
+            let mut p = ParticleInit::at(x, bed.radius[i], mat);
+            p.vel = bed.vel[i];
+            p.ang_vel = bed.ang_vel[i];
+            sim.spawn_particle(p);
+        }
+    }
+    sim.prepare().map_err(RunError::Other)?;
+    sim.world.insert_resource(Phase::ActivateCohesion { bond_new_contacts: scene.file.cohesion.bond_new_contacts });
+    sim.step()?;
+    sim.world.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: scene.file.cohesion.bond_new_contacts });
+    sim.world.run_system_once(crate::particles::cache::gather_particles).map_err(|e| RunError::Other(e.to_string()))?;
+    Ok((sim, left_out))
+}
+
+/// Peak resident memory of this process so far (Linux `VmHWM`) \[bytes\]; None where unavailable.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::load_scene;
+
+    #[test]
+    fn a_tiled_scene_is_longer_with_more_stations() {
+        let slice = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
+        let t = tiled_scene(&slice, 3);
+        assert_eq!(t.file.agitator.as_ref().unwrap().stations, 6);
+        assert_eq!(t.file.particles.count, 3 * slice.file.particles.count);
+        assert!((t.file.drum.length_m - 3.0 * slice.file.drum.length_m).abs() < 1e-15);
+    }
+}
