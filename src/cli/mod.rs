@@ -281,9 +281,13 @@ pub struct BenchArgs {
     /// (comma-separated, e.g. 4000,16000,64000,250000); use a slice scene (drum_slice).
     #[arg(long, value_delimiter = ',')]
     pub scaling: Option<Vec<usize>>,
-    /// Particle-steps per timed measurement in the scaling series (steps = this / particles, at least 50).
-    #[arg(long, default_value_t = 3e7)]
-    pub scaling_particle_steps: f64,
+    /// Timed steps per measurement in the scaling series, the same at every size (so every size times the
+    /// same stretch of mixing after bonding; more steps at 4k would time a looser, cheaper bed).
+    #[arg(long, default_value_t = 500)]
+    pub scaling_steps: u64,
+    /// Mixing steps before the first measurement of each size (the bed loosens from its bonded rest state).
+    #[arg(long, default_value_t = 1000)]
+    pub scaling_warmup: u64,
 }
 
 /// Run the CLI; the error is printed by `main`, which exits non-zero.
@@ -792,8 +796,8 @@ fn bench_scaling(
     sizes: &[usize],
     args: &BenchArgs,
 ) -> Result<(), RunError> {
-    if !(args.scaling_particle_steps.is_finite() && args.scaling_particle_steps > 0.0) {
-        return Err(bad_flag("--scaling-particle-steps", format!("must be > 0, got {}", args.scaling_particle_steps)));
+    if args.scaling_steps == 0 {
+        return Err(bad_flag("--scaling-steps", "must be at least 1".into()));
     }
     let mut sizes = sizes.to_vec();
     sizes.sort_unstable();
@@ -806,18 +810,25 @@ fn bench_scaling(
         let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
         let n = copies * bed.len() - left_out;
         tracing::info!(copies, particles = n, left_out, "tiled bed");
-        let steps = ((args.scaling_particle_steps / n as f64).round() as u64).max(50);
+        let steps = args.scaling_steps;
         sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+        sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
+        sim.run_steps(args.scaling_warmup)?;
         let mut best = vec![f64::INFINITY; args.threads.len()];
+        let (mut timed_steps, mut rebuilds) = (0u64, 0u64);
         for _ in 0..args.repeat.max(1) {
             for (k, &t) in args.threads.iter().enumerate() {
                 sim.set_threads(Some(t)).map_err(RunError::Other)?;
                 sim.run_steps(100)?; // warm-up at this thread count
+                let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
                 let t0 = std::time::Instant::now();
                 sim.run_steps(steps)?;
                 best[k] = best[k].min(t0.elapsed().as_secs_f64());
+                rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
+                timed_steps += steps;
             }
         }
+        println!("{n:9} particles: a Verlet rebuild every {:.1} steps", timed_steps as f64 / rebuilds.max(1) as f64);
         let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
         for (k, &t) in args.threads.iter().enumerate() {
             let rate = n as f64 * steps as f64 / best[k];
