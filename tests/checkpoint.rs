@@ -85,3 +85,34 @@ fn a_resumed_run_is_bitwise_identical_and_bad_checkpoints_are_refused() {
     assert_eq!(code, 1);
     assert!(err.contains("checkpoint format"), "{err}");
 }
+
+/// With `capillary_cohesion`, a bridge outlives its contact: the checkpoint carries the bridged pairs, and
+/// the resumed run is still bitwise identical (a resume that dropped them would differ in power).
+#[test]
+fn a_resumed_run_with_liquid_bridges_is_bitwise_identical() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
+    let text = base.trim_end().strip_suffix(')').unwrap().to_string() + "    effects: [(name: \"capillary_cohesion\", value: 60.0)],\n)\n";
+    let dir = tmp("capillary");
+    let scene = dir.join("slice_capillary.ron");
+    std::fs::write(&scene, text).unwrap();
+    let scene = scene.to_str().unwrap();
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("checkpoint-cache");
+    let cache = cache.to_str().unwrap();
+    let common = ["--speeds", "1.27", "--spinup-revs", "0.1", "--measure-revs", "0.3", "--quiet", "--cache-dir", cache];
+
+    let through = tmp("capillary_through");
+    let mut a = vec!["run", scene, "--out", through.to_str().unwrap()];
+    a.extend(common);
+    let (code, out, err) = grist(&a);
+    assert_eq!(code, 0, "{out}{err}");
+
+    let stopped = tmp("capillary_stopped");
+    let mut a = vec!["run", scene, "--out", stopped.to_str().unwrap(), "--checkpoint-every", "0.1", "--stop-after-checkpoint"];
+    a.extend(common);
+    let (code, _, err) = grist(&a);
+    assert_eq!(code, 1, "{err}");
+    let ckpt = stopped.join("checkpoint.bin");
+    let (code, out, err) = grist(&["resume", ckpt.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert_eq!(physics(&through), physics(&stopped), "the resumed run with bridges differs from the uninterrupted one");
+}

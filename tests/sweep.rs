@@ -132,7 +132,10 @@ fn sweep_runs_with_slurm_script_and_gnu_parallel_and_collects() {
     std::fs::remove_file(sw.join("case_003/report.json")).unwrap();
     let o = grist(&["collect", sw.to_str().unwrap()]);
     assert!(o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("1 case(s) have no report.json yet") && String::from_utf8_lossy(&o.stderr).contains(": 3"));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("1 case(s) have no report.json yet")
+            && String::from_utf8_lossy(&o.stderr).contains(": 3")
+    );
     std::fs::write(sw.join("case_002/report.json"), "{ truncated").unwrap();
     let o = grist(&["collect", sw.to_str().unwrap()]);
     assert!(!o.status.success());
@@ -151,7 +154,10 @@ fn bad_sweeps_are_clear_errors() {
         (&["--set", "mixing.dampin=0.1"], "mixing has no field \"dampin\""),
         (&["--set", "materials[5].friction_angle_deg=10"], "materials has 2 entries, index 5 is out of range"),
         (&["--set", "particles.count=many"], "particles.count"),
-        (&["--set", "materials[0].friction_angle_deg=10,95"], "case 1 (materials[0].friction_angle_deg = 95): materials[0].friction_angle_deg: must be within [0, 90)"),
+        (
+            &["--set", "materials[0].friction_angle_deg=10,95"],
+            "case 1 (materials[0].friction_angle_deg = 95): materials[0].friction_angle_deg: must be within [0, 90)",
+        ),
         (&["--set", "effects.warp_drive=1"], "unknown effect"),
         (&["--set", "mixing.damping"], "expected PATH=V1,V2"),
         (&["--set", "mixing.damping=0", "--set", "mixing.damping=1"], "the same path is set twice"),

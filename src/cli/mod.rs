@@ -590,12 +590,6 @@ fn run(args: RunArgs) -> Result<(), RunError> {
         None => None,
         Some(s) if !(s.is_finite() && s > 0.0) => return Err(bad_flag("--checkpoint-every", format!("must be > 0 s, got {s}"))),
         Some(s) => {
-            if scene.file.effects.iter().any(|e| e.name == "capillary_cohesion") {
-                return Err(bad_flag(
-                    "--checkpoint-every",
-                    "checkpoints do not carry the liquid-bridge state of capillary_cohesion yet; a resumed run would differ".into(),
-                ));
-            }
             opts.checkpoint_every_s = s;
             Some(out.join("checkpoint.bin"))
         }
@@ -780,8 +774,11 @@ fn append_bench_csv(path: Option<&std::path::Path>, rows: &str) -> Result<(), Ru
     let Some(path) = path else { return Ok(()) };
     use std::io::Write;
     let new = !path.exists();
-    let mut f =
-        std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
     if new {
         let _ = writeln!(f, "scene,particles,threads,steps,seconds,particle_steps_per_s,peak_rss_bytes");
     }
@@ -803,7 +800,13 @@ fn bench_scaling(
     sizes.sort_unstable();
     let omega = 2.0 * std::f64::consts::PI * args.speed;
     let mut csv = String::new();
-    println!("scaling series: the {}-particle bed of {} tiled along the axis, {} rev/s, best of {}", bed.len(), scene.file.name, args.speed, args.repeat);
+    println!(
+        "scaling series: the {}-particle bed of {} tiled along the axis, {} rev/s, best of {}",
+        bed.len(),
+        scene.file.name,
+        args.speed,
+        args.repeat
+    );
     println!("particles | threads | steps | M particle-steps/s | ns per particle-step | peak RSS MiB | bytes per particle");
     for &target in &sizes {
         let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);

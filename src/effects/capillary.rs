@@ -45,11 +45,25 @@ pub struct Capillary {
     pub bridged: Vec<bool>,
     /// Step of the last update, to detect a restored snapshot (the clock going back).
     last_step: Option<u64>,
+    /// Bridged pairs of a resumed checkpoint, applied at the Verlet rebuild that follows the restore.
+    pub pending: Option<Vec<[u32; 2]>>,
 }
 
 impl Capillary {
     pub fn new(bond_number: f64, mean_radius_m: f64, mean_weight_n: f64) -> Self {
-        Self { bond_number, force_mean_n: bond_number * mean_weight_n, mean_radius_m, bridged: Vec::new(), last_step: None }
+        Self { bond_number, force_mean_n: bond_number * mean_weight_n, mean_radius_m, bridged: Vec::new(), last_step: None, pending: None }
+    }
+
+    /// The pairs that hold a bridge now, sorted (what a checkpoint saves: a bridge outlives its contact).
+    pub fn bridged_pairs(&self, list: &NeighborList) -> Vec<[u32; 2]> {
+        list.pairs.iter().zip(&self.bridged).filter(|(_, b)| **b).map(|(p, _)| *p).collect()
+    }
+
+    /// Restore the bridges of a checkpoint: they are put back on their pairs at the next Verlet rebuild
+    /// (a restored state always rebuilds on its first step), and the step clock restarts from there.
+    pub fn resume_with(&mut self, pairs: Vec<[u32; 2]>) {
+        self.pending = Some(pairs);
+        self.last_step = None;
     }
 }
 
@@ -66,6 +80,11 @@ pub fn willett_force(f_max: f64, s: f64, r_eff: f64, volume_m3: f64) -> f64 {
 /// Keep the bridge flags aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
 pub fn remap_bridges(list: Res<NeighborList>, mut cap: ResMut<Capillary>) {
     let Some(remap) = &list.remap else { return };
+    if let Some(pending) = cap.pending.take() {
+        // both lists are sorted by pair
+        cap.bridged = list.pairs.iter().map(|p| pending.binary_search(p).is_ok()).collect();
+        return;
+    }
     let old = std::mem::take(&mut cap.bridged);
     cap.bridged = remap.iter().map(|&o| o != NO_SLOT && old.get(o as usize).copied().unwrap_or(false)).collect();
 }

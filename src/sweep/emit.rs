@@ -56,7 +56,11 @@ fn case_command(dir: &Path, case: &str, o: &EmitOptions, threads: &str) -> Strin
 pub fn emit_parallel(m: &Manifest, dir: &Path, o: &EmitOptions) -> Result<Vec<PathBuf>, String> {
     let mut jobs = String::new();
     for c in &m.cases {
-        jobs += &format!("{} > {} 2>&1\n", case_command(dir, &c.index.to_string(), o, &o.threads_per_case.to_string()), sh_quote(&dir.join(&c.dir).join("log.txt").display().to_string()));
+        jobs += &format!(
+            "{} > {} 2>&1\n",
+            case_command(dir, &c.index.to_string(), o, &o.threads_per_case.to_string()),
+            sh_quote(&dir.join(&c.dir).join("log.txt").display().to_string())
+        );
     }
     let jobs_path = dir.join("jobs.txt");
     write_atomic(&jobs_path, jobs.as_bytes())?;

@@ -114,8 +114,7 @@ pub fn write_sweep(base: &Scene, axes: &[Axis], out: &Path) -> Result<Manifest, 
             return Err(format!("{}: the written scene does not read back identically", scene.path.display()));
         }
     }
-    let manifest =
-        Manifest { grist_version: env!("CARGO_PKG_VERSION").into(), base_scene: base.path.clone(), axes: axes.to_vec(), cases };
+    let manifest = Manifest { grist_version: env!("CARGO_PKG_VERSION").into(), base_scene: base.path.clone(), axes: axes.to_vec(), cases };
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| format!("cannot encode the manifest: {e}"))?;
     write_atomic(&out.join(MANIFEST), json.as_bytes())?;
     Ok(manifest)
