@@ -4,6 +4,7 @@
 //!   origin (Σ x × F + T = 0) — linear and angular momentum are conserved;
 //! - frame invariance: rotating and translating the whole initial state (positions, velocities, spins) gives
 //!   the rotated and translated trajectory, forces and torques (the shear-history update is objective).
+//!
 //! Gravity and damping are off (Cundall damping acts per axis and is not frame invariant; Yade's neither).
 
 mod common;

@@ -77,7 +77,7 @@ impl VtkSeries {
 }
 
 fn data_array(s: &mut String, name: &str, components: usize, values: impl Iterator<Item = f64>) {
-    let _ = write!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">\n");
+    let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">");
     for v in values {
         let _ = write!(s, "{v:.9e} ");
     }

@@ -59,7 +59,7 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
     let ny = ((2.0 * (spec.half_width_m - clearance)) / s).floor() as i64 + 1;
     let nz = ((spec.cover_height_m + spec.half_width_m - 2.0 * clearance) / s).floor() as i64 + 1;
     let total = nx.max(0) as f64 * ny.max(0) as f64 * nz.max(0) as f64;
-    if !(total <= MAX_LATTICE_SITES) {
+    if total.is_nan() || total > MAX_LATTICE_SITES {
         return Err(format!(
             "the generation lattice would have {total:.3e} sites (drum box / (lattice_spacing_factor · d_max)³), more than \
              {MAX_LATTICE_SITES:.0e}: the particles are too small for this drum"

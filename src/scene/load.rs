@@ -291,7 +291,7 @@ impl Scene {
             match effects.get(&spec.name) {
                 None => p
                     .errors
-                    .push(SceneError::field(&at("name"), format!("unknown effect {:?}; known: {}", spec.name, effects.names().join(", ")))),
+                    .push(SceneError::field(at("name"), format!("unknown effect {:?}; known: {}", spec.name, effects.names().join(", ")))),
                 Some(e) => {
                     let par = e.param();
                     p.require(par.contains(spec.value), &at("value"), || {
@@ -303,7 +303,7 @@ impl Scene {
                     if par.contains(spec.value)
                         && let Err(msg) = e.plugin(spec.value, self)
                     {
-                        p.errors.push(SceneError::field(&at("value"), msg));
+                        p.errors.push(SceneError::field(at("value"), msg));
                     }
                 }
             }
