@@ -1,4 +1,4 @@
-//! The `grist` command line: `run` a scene's protocol, `check` a scene.
+//! The `grist` command line: the subcommands and their flags; `bench` and `sweep` live in their own files.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -8,8 +8,11 @@ use clap::{Parser, Subcommand};
 use crate::contact_laws::LawRegistry;
 use crate::particles::sphere_mass;
 use crate::protocol::report::RunReport;
-use crate::protocol::{RunError, RunOptions, deposit_and_bond};
+use crate::protocol::{RunError, RunOptions};
 use crate::scene::{Scene, load_scene};
+
+mod bench;
+mod sweep;
 
 /// grist: DEM simulation of granular mixers.
 #[derive(Parser, Debug)]
@@ -295,7 +298,7 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Run(args) => run(args).map_err(|e| e.to_string()),
         Command::Check { scene } => check(&scene),
-        Command::Sweep(args) => sweep(args),
+        Command::Sweep(args) => sweep::sweep(args),
         Command::Collect { dir } => {
             let c = crate::sweep::collect(&dir)?;
             println!("wrote {} ({} rows from {} cases)", c.csv.display(), c.rows, c.done.len());
@@ -308,7 +311,7 @@ pub fn run_cli(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Bench(args) => bench(args).map_err(|e| e.to_string()),
+        Command::Bench(args) => bench::bench(args).map_err(|e| e.to_string()),
         Command::Discover(args) => discover(args).map_err(|e| e.to_string()),
         Command::Twin(args) => twin(args).map_err(|e| e.to_string()),
         Command::Surrogate(args) => surrogate(args),
@@ -457,84 +460,12 @@ fn surrogate(args: SurrogateArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn bad_flag(flag: &str, msg: String) -> RunError {
+pub(crate) fn bad_flag(flag: &str, msg: String) -> RunError {
     RunError::Other(format!("{flag}: {msg}"))
 }
 
-fn sweep(args: SweepArgs) -> Result<(), String> {
-    let base = load_scene(&args.scene).map_err(|e| e.to_string())?;
-    let axes = args.set.iter().map(|s| crate::sweep::parse_axis(s)).collect::<Result<Vec<_>, _>>()?;
-    if args.threads_per_case == 0 {
-        return Err("--threads-per-case: must be at least 1".into());
-    }
-    for e in &args.emit {
-        if !matches!(e.as_str(), "parallel" | "slurm") {
-            return Err(format!("--emit: unknown job list {e:?}; expected parallel or slurm"));
-        }
-    }
-    // Validate the run flags now rather than in every job.
-    let mut probe = vec!["grist".to_string(), "run".into(), args.scene.display().to_string()];
-    probe.extend(args.run_args.iter().cloned());
-    if let Err(e) = Cli::try_parse_from(&probe) {
-        return Err(format!("run flags after `--`: {}", e.to_string().lines().next().unwrap_or("invalid")));
-    }
-    for reserved in ["--case", "--out", "--threads", "--cache-dir"] {
-        if args.run_args.iter().any(|a| a == reserved || a.starts_with(&format!("{reserved}="))) {
-            return Err(format!("run flags after `--`: {reserved} is set by the sweep itself"));
-        }
-    }
-    let m = crate::sweep::write_sweep(&base, &axes, &args.out)?;
-    let dir = std::fs::canonicalize(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    println!("wrote {} cases to {} ({})", m.cases.len(), dir.display(), crate::sweep::MANIFEST);
-    for c in &m.cases {
-        println!("  {} {}", c.dir, crate::sweep::describe(&c.settings));
-    }
-    let grist = match &args.grist {
-        Some(g) => g.clone(),
-        None => std::env::current_exe().map_err(|e| format!("cannot find the grist executable: {e}; pass --grist"))?,
-    };
-    let o = crate::sweep::emit::EmitOptions {
-        grist,
-        threads_per_case: args.threads_per_case,
-        run_args: args.run_args.clone(),
-        cache_dir: match &args.cache_dir {
-            Some(c) => std::path::absolute(c).map_err(|e| format!("{}: {e}", c.display()))?,
-            None => dir.join("cache"),
-        },
-        slurm_time: args.slurm_time.clone(),
-        slurm_partition: args.slurm_partition.clone(),
-    };
-    for e in &args.emit {
-        let files = match e.as_str() {
-            "parallel" => crate::sweep::emit::emit_parallel(&m, &dir, &o)?,
-            _ => crate::sweep::emit::emit_slurm(&m, &dir, &o)?,
-        };
-        println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "));
-    }
-    if args.emit.is_empty() {
-        println!("run a case with: grist run {} --case K; then grist collect {}", dir.display(), dir.display());
-    }
-    Ok(())
-}
-
-/// The scene and output folder of `grist run`: a scene file, or case K of a sweep folder.
-fn run_target(args: &RunArgs) -> Result<(Scene, PathBuf), RunError> {
-    let is_sweep = args.scene.is_dir() || args.scene.file_name().is_some_and(|n| n == crate::sweep::MANIFEST);
-    match (args.case, is_sweep) {
-        (None, false) => Ok((load_scene(&args.scene)?, args.out.clone().unwrap_or_else(|| PathBuf::from("out")))),
-        (None, true) => Err(RunError::Other(format!("{} is a sweep folder: give --case K", args.scene.display()))),
-        (Some(_), false) => Err(bad_flag("--case", format!("{} is not a sweep folder written by `grist sweep`", args.scene.display()))),
-        (Some(k), true) => {
-            let (m, dir) = crate::sweep::Manifest::load(&args.scene).map_err(RunError::Other)?;
-            let case = m.case(k, &dir).map_err(RunError::Other)?;
-            let case_dir = dir.join(&case.dir);
-            Ok((load_scene(&case_dir.join("scene.ron"))?, args.out.clone().unwrap_or(case_dir)))
-        }
-    }
-}
-
 fn run(args: RunArgs) -> Result<(), RunError> {
-    let (scene, out) = run_target(&args)?;
+    let (scene, out) = sweep::run_target(&args)?;
     let registry = LawRegistry::default();
     let mut opts = RunOptions::from_scene(&scene);
     let mix = &scene.file.mixing;
@@ -721,129 +652,4 @@ pub fn describe_scene(scene: &Scene) -> String {
         );
     }
     s
-}
-
-fn bench(args: BenchArgs) -> Result<(), RunError> {
-    let scene = load_scene(&args.scene)?;
-    let registry = LawRegistry::default();
-    if args.threads.contains(&0) {
-        return Err(bad_flag("--threads", "thread counts must be >= 1".into()));
-    }
-    let mut opts = RunOptions::from_scene(&scene);
-    opts.cache_dir = Some(args.cache_dir.clone());
-    opts.threads = Some(*args.threads.iter().max().unwrap_or(&1));
-    let (mut sim, snap, _) = deposit_and_bond(&scene, &registry, &opts)?;
-    if let Some(sizes) = &args.scaling {
-        let bed = sim.world.resource::<crate::particles::ParticleCache>().clone();
-        drop(sim);
-        return bench_scaling(&scene, &registry, &bed, sizes, &args);
-    }
-    let n = snap.particles.len();
-    let omega = 2.0 * std::f64::consts::PI * args.speed;
-    let mut best = vec![f64::INFINITY; args.threads.len()];
-    for _ in 0..args.repeat.max(1) {
-        for (k, &t) in args.threads.iter().enumerate() {
-            snap.restore(&mut sim).map_err(RunError::Other)?;
-            sim.set_threads(Some(t)).map_err(RunError::Other)?;
-            sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
-            sim.run_steps(200)?; // warm-up: contacts settle into the moving pattern, caches warm
-            let t0 = std::time::Instant::now();
-            sim.run_steps(args.steps)?;
-            best[k] = best[k].min(t0.elapsed().as_secs_f64());
-        }
-    }
-    let mut csv = String::new();
-    println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
-    for (k, &t) in args.threads.iter().enumerate() {
-        let rate = n as f64 * args.steps as f64 / best[k];
-        println!(
-            "threads {t}: {:.3} s, {:.3} M particle-steps/s, {:.1} µs/step, speed-up {:.2}",
-            best[k],
-            rate / 1e6,
-            best[k] / args.steps as f64 * 1e6,
-            best[0] / best[k]
-        );
-        let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
-        csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
-    }
-    append_bench_csv(args.csv.as_deref(), &csv)
-}
-
-/// Append rows to the benchmark CSV (header on a new file).
-fn append_bench_csv(path: Option<&std::path::Path>, rows: &str) -> Result<(), RunError> {
-    let Some(path) = path else { return Ok(()) };
-    use std::io::Write;
-    let new = !path.exists();
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
-    if new {
-        let _ = writeln!(f, "scene,particles,threads,steps,seconds,particle_steps_per_s,peak_rss_bytes");
-    }
-    f.write_all(rows.as_bytes()).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))
-}
-
-/// `grist bench --scaling`: the bed tiled to each size, every thread count measured alternately.
-fn bench_scaling(
-    scene: &Scene,
-    registry: &LawRegistry,
-    bed: &crate::particles::ParticleCache,
-    sizes: &[usize],
-    args: &BenchArgs,
-) -> Result<(), RunError> {
-    if args.scaling_steps == 0 {
-        return Err(bad_flag("--scaling-steps", "must be at least 1".into()));
-    }
-    let mut sizes = sizes.to_vec();
-    sizes.sort_unstable();
-    let omega = 2.0 * std::f64::consts::PI * args.speed;
-    let mut csv = String::new();
-    println!(
-        "scaling series: the {}-particle bed of {} tiled along the axis, {} rev/s, best of {}",
-        bed.len(),
-        scene.file.name,
-        args.speed,
-        args.repeat
-    );
-    println!("particles | threads | steps | M particle-steps/s | ns per particle-step | peak RSS MiB | bytes per particle");
-    for &target in &sizes {
-        let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
-        let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
-        let n = copies * bed.len() - left_out;
-        tracing::info!(copies, particles = n, left_out, "tiled bed");
-        let steps = args.scaling_steps;
-        sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
-        sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
-        sim.run_steps(args.scaling_warmup)?;
-        let mut best = vec![f64::INFINITY; args.threads.len()];
-        let (mut timed_steps, mut rebuilds) = (0u64, 0u64);
-        for _ in 0..args.repeat.max(1) {
-            for (k, &t) in args.threads.iter().enumerate() {
-                sim.set_threads(Some(t)).map_err(RunError::Other)?;
-                sim.run_steps(100)?; // warm-up at this thread count
-                let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
-                let t0 = std::time::Instant::now();
-                sim.run_steps(steps)?;
-                best[k] = best[k].min(t0.elapsed().as_secs_f64());
-                rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
-                timed_steps += steps;
-            }
-        }
-        println!("{n:9} particles: a Verlet rebuild every {:.1} steps", timed_steps as f64 / rebuilds.max(1) as f64);
-        let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
-        for (k, &t) in args.threads.iter().enumerate() {
-            let rate = n as f64 * steps as f64 / best[k];
-            println!(
-                "{n:9} | {t:7} | {steps:5} | {:18.3} | {:20.1} | {:12.1} | {:.0}",
-                rate / 1e6,
-                1e9 / rate,
-                rss as f64 / (1024.0 * 1024.0),
-                rss as f64 / n as f64
-            );
-            csv += &format!("{}x{copies},{n},{t},{steps},{},{rate},{rss}\n", scene.file.name, best[k]);
-        }
-    }
-    append_bench_csv(args.csv.as_deref(), &csv)
 }

@@ -1,0 +1,132 @@
+//! `grist bench`: the whole-run benchmark (particle-steps per second of the mixing phase at each thread
+//! count, alternating) and its scaling series (`--scaling`), appended to a CSV.
+
+use super::{BenchArgs, bad_flag};
+use crate::contact_laws::LawRegistry;
+use crate::protocol::{RunError, RunOptions, deposit_and_bond};
+use crate::scene::{Scene, load_scene};
+
+pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
+    let scene = load_scene(&args.scene)?;
+    let registry = LawRegistry::default();
+    if args.threads.contains(&0) {
+        return Err(bad_flag("--threads", "thread counts must be >= 1".into()));
+    }
+    let mut opts = RunOptions::from_scene(&scene);
+    opts.cache_dir = Some(args.cache_dir.clone());
+    opts.threads = Some(*args.threads.iter().max().unwrap_or(&1));
+    let (mut sim, snap, _) = deposit_and_bond(&scene, &registry, &opts)?;
+    if let Some(sizes) = &args.scaling {
+        let bed = sim.world.resource::<crate::particles::ParticleCache>().clone();
+        drop(sim);
+        return bench_scaling(&scene, &registry, &bed, sizes, &args);
+    }
+    let n = snap.particles.len();
+    let omega = 2.0 * std::f64::consts::PI * args.speed;
+    let mut best = vec![f64::INFINITY; args.threads.len()];
+    for _ in 0..args.repeat.max(1) {
+        for (k, &t) in args.threads.iter().enumerate() {
+            snap.restore(&mut sim).map_err(RunError::Other)?;
+            sim.set_threads(Some(t)).map_err(RunError::Other)?;
+            sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+            sim.run_steps(200)?; // warm-up: contacts settle into the moving pattern, caches warm
+            let t0 = std::time::Instant::now();
+            sim.run_steps(args.steps)?;
+            best[k] = best[k].min(t0.elapsed().as_secs_f64());
+        }
+    }
+    let mut csv = String::new();
+    println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
+    for (k, &t) in args.threads.iter().enumerate() {
+        let rate = n as f64 * args.steps as f64 / best[k];
+        println!(
+            "threads {t}: {:.3} s, {:.3} M particle-steps/s, {:.1} µs/step, speed-up {:.2}",
+            best[k],
+            rate / 1e6,
+            best[k] / args.steps as f64 * 1e6,
+            best[0] / best[k]
+        );
+        let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
+        csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
+    }
+    append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// Append rows to the benchmark CSV (header on a new file).
+fn append_bench_csv(path: Option<&std::path::Path>, rows: &str) -> Result<(), RunError> {
+    let Some(path) = path else { return Ok(()) };
+    use std::io::Write;
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| RunError::Other(format!("{}: {e}", path.display())))?;
+    if new {
+        let _ = writeln!(f, "scene,particles,threads,steps,seconds,particle_steps_per_s,peak_rss_bytes");
+    }
+    f.write_all(rows.as_bytes()).map_err(|e| RunError::Other(format!("{}: {e}", path.display())))
+}
+
+/// `grist bench --scaling`: the bed tiled to each size, every thread count measured alternately.
+fn bench_scaling(
+    scene: &Scene,
+    registry: &LawRegistry,
+    bed: &crate::particles::ParticleCache,
+    sizes: &[usize],
+    args: &BenchArgs,
+) -> Result<(), RunError> {
+    if args.scaling_steps == 0 {
+        return Err(bad_flag("--scaling-steps", "must be at least 1".into()));
+    }
+    let mut sizes = sizes.to_vec();
+    sizes.sort_unstable();
+    let omega = 2.0 * std::f64::consts::PI * args.speed;
+    let mut csv = String::new();
+    println!(
+        "scaling series: the {}-particle bed of {} tiled along the axis, {} rev/s, best of {}",
+        bed.len(),
+        scene.file.name,
+        args.speed,
+        args.repeat
+    );
+    println!("particles | threads | steps | M particle-steps/s | ns per particle-step | peak RSS MiB | bytes per particle");
+    for &target in &sizes {
+        let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
+        let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
+        let n = copies * bed.len() - left_out;
+        tracing::info!(copies, particles = n, left_out, "tiled bed");
+        let steps = args.scaling_steps;
+        sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+        sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
+        sim.run_steps(args.scaling_warmup)?;
+        let mut best = vec![f64::INFINITY; args.threads.len()];
+        let (mut timed_steps, mut rebuilds) = (0u64, 0u64);
+        for _ in 0..args.repeat.max(1) {
+            for (k, &t) in args.threads.iter().enumerate() {
+                sim.set_threads(Some(t)).map_err(RunError::Other)?;
+                sim.run_steps(100)?; // warm-up at this thread count
+                let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
+                let t0 = std::time::Instant::now();
+                sim.run_steps(steps)?;
+                best[k] = best[k].min(t0.elapsed().as_secs_f64());
+                rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
+                timed_steps += steps;
+            }
+        }
+        println!("{n:9} particles: a Verlet rebuild every {:.1} steps", timed_steps as f64 / rebuilds.max(1) as f64);
+        let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
+        for (k, &t) in args.threads.iter().enumerate() {
+            let rate = n as f64 * steps as f64 / best[k];
+            println!(
+                "{n:9} | {t:7} | {steps:5} | {:18.3} | {:20.1} | {:12.1} | {:.0}",
+                rate / 1e6,
+                1e9 / rate,
+                rss as f64 / (1024.0 * 1024.0),
+                rss as f64 / n as f64
+            );
+            csv += &format!("{}x{copies},{n},{t},{steps},{},{rate},{rss}\n", scene.file.name, best[k]);
+        }
+    }
+    append_bench_csv(args.csv.as_deref(), &csv)
+}
