@@ -2,14 +2,16 @@
 # Twin experiments on the paper's full drum (scenes/drum_15pct.ron), the same set CI runs on the small
 # scene (tests/discovery.rs). Not part of CI: ~1 h on 2 cores from an empty cache, minutes when the
 # signature runs of `grist discover scenes/drum_15pct.ron` are already cached.
-# Usage: tests/reference/full_drum_twins.sh OUT_DIR [GRIST]
+# Usage: tests/reference/full_drum_twins.sh OUT_DIR [GRIST] [NAME ...]   (NAME: run only these experiments)
 set -euo pipefail
 out=${1:?usage: full_drum_twins.sh OUT_DIR [GRIST]}
 grist=${2:-target/release/grist}
 scene=scenes/drum_15pct.ron
 mkdir -p "$out"
+only=("${@:3}")
 run() { # name, hide, extra discover flags...
   local name=$1 hide=$2; shift 2
+  if [ ${#only[@]} -gt 0 ] && [[ ! " ${only[*]} " =~ " $name " ]]; then return; fi
   echo "== $name: hide '$hide' $*"
   local t0=$SECONDS
   "$grist" twin "$scene" --hide "$hide" --noise 0.03 --seed 11 --out "$out/$name/twin" > "$out/$name/twin.log" 2>&1
@@ -17,11 +19,13 @@ run() { # name, hide, extra discover flags...
   grep -E "^verdict|mean \|rel. error\|: baseline" "$out/$name/discover.log"
   echo "   ($((SECONDS - t0)) s)"
 }
-for n in density rolling restitution capillary wall drive none removed pair; do mkdir -p "$out/$n"; done
+for n in density rolling restitution restitution_strong capillary capillary_strong wall drive none removed pair; do mkdir -p "$out/$n"; done
 run density      density_scale=2.0
 run rolling      rolling_resistance=0.2
 run restitution  restitution=0.7
+run restitution_strong restitution=0.3        # 0.7 makes no clear gap on the full drum
 run capillary    capillary_cohesion=60
+run capillary_strong capillary_cohesion=100   # nor does Bo = 60
 run wall         wall_friction=0.15
 run drive        drive_losses=8
 run none         ''
