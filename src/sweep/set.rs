@@ -53,19 +53,14 @@ fn parse_value(v: &str) -> Value {
 /// `base` with every (path, value) of `settings` applied, checked against the schema.
 pub fn apply(base: &SceneFile, settings: &[(String, Value)]) -> Result<SceneFile, String> {
     let mut doc = serde_json::to_value(base).map_err(|e| format!("cannot represent the scene: {e}"))?;
-    let mut effects = base.effects.clone();
     for (path, value) in settings {
         if let Some(name) = path.strip_prefix("effects.") {
             let v = value.as_f64().ok_or_else(|| format!("--set {path}: an effect value must be a number, got {value}"))?;
-            match effects.iter_mut().find(|e| e.name == name) {
-                Some(e) => e.value = v,
-                None => effects.push(EffectSpec { name: name.to_string(), value: v }),
-            }
+            set_effect(&mut doc, name, v);
         } else {
             *slot(&mut doc, path)? = value.clone();
         }
     }
-    doc["effects"] = serde_json::to_value(&effects).map_err(|e| format!("cannot represent effects: {e}"))?;
     let mut file: SceneFile = serde_path_to_error::deserialize(doc).map_err(|e| {
         let at = e.path().to_string();
         format!("--set: {at}: {}", e.into_inner())
@@ -75,6 +70,18 @@ pub fn apply(base: &SceneFile, settings: &[(String, Value)]) -> Result<SceneFile
         file.contact_law.params = base.contact_law.params.clone();
     }
     Ok(file)
+}
+
+/// Switch effect `name` on at `value` in the scene document (or change its value).
+fn set_effect(doc: &mut Value, name: &str, value: f64) {
+    let Value::Object(scene) = doc else { return };
+    // an empty list is not serialised, so the field may be missing
+    let list = scene.entry("effects").or_insert_with(|| Value::Array(Vec::new()));
+    let Value::Array(list) = list else { return };
+    match list.iter_mut().find(|e| e.get("name").and_then(Value::as_str) == Some(name)) {
+        Some(e) => e["value"] = serde_json::json!(value),
+        None => list.push(serde_json::to_value(EffectSpec { name: name.to_string(), value }).expect("effect serialises")),
+    }
 }
 
 /// The JSON value at `path`, which must already exist (a sweep varies fields, it does not invent them).
@@ -160,5 +167,31 @@ mod tests {
         assert_eq!(b.values, vec![Value::String("grain".into()), Value::String("steel".into())]);
         assert!(parse_axis("nopath").is_err());
         assert!(parse_axis("a=").is_err());
+    }
+
+    #[test]
+    fn effects_can_be_set_by_name_or_by_path_and_other_fields_survive() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
+        let base = crate::scene::parse_scene(&text, std::path::Path::new("drum_slice.ron")).unwrap();
+        let one = apply(&base, &[("effects.rolling_resistance".into(), serde_json::json!(0.1))]).unwrap();
+        assert_eq!(one.effects, vec![EffectSpec { name: "rolling_resistance".into(), value: 0.1 }]);
+        // by path on the list the first setting made, then by name again: both edits are kept
+        let two = apply(
+            &base,
+            &[
+                ("effects.rolling_resistance".into(), serde_json::json!(0.1)),
+                ("effects[0].value".into(), serde_json::json!(0.2)),
+                ("effects.density_scale".into(), serde_json::json!(1.5)),
+                ("mixing.damping".into(), serde_json::json!(0.05)),
+            ],
+        )
+        .unwrap();
+        assert_eq!(two.effects[0].value, 0.2);
+        assert_eq!(two.effects[1], EffectSpec { name: "density_scale".into(), value: 1.5 });
+        assert_eq!(two.mixing.damping, 0.05);
+        let mut expect = base.clone();
+        expect.effects = two.effects.clone();
+        expect.mixing.damping = 0.05;
+        assert_eq!(two, expect, "nothing else changes");
     }
 }
