@@ -177,6 +177,8 @@ fn bad_sweeps_are_clear_errors() {
     assert!(!out.join("sweep.json").exists(), "a failed sweep writes no manifest");
     // `--case` on a scene file, a sweep folder without `--case`, and a case out of range.
     ok(&grist(&["sweep", s, "--out", o, "--set", "mixing.damping=0,0.1"]));
+    let again = grist(&["sweep", s, "--out", o, "--set", "mixing.damping=0.2"]);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("already holds a sweep"));
     let r = grist(&["run", s, "--case", "0"]);
     assert!(String::from_utf8_lossy(&r.stderr).contains("is not a sweep folder"));
     let r = grist(&["run", o]);

@@ -76,6 +76,10 @@ pub fn write_sweep(base: &Scene, axes: &[Axis], out: &Path) -> Result<Manifest, 
             return Err(format!("--set {}: the same path is set twice", a.path));
         }
     }
+    if out.join(MANIFEST).exists() {
+        // Old case folders could hold reports of other settings, which `collect` would then merge.
+        return Err(format!("{} already holds a sweep; choose another --out or remove it first", out.display()));
+    }
     let n: usize = axes.iter().map(|a| a.values.len()).product();
     let width = (n.saturating_sub(1)).to_string().len().max(3);
     let registry = LawRegistry::default();
