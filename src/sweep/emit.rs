@@ -91,6 +91,12 @@ pub fn emit_slurm(m: &Manifest, dir: &Path, o: &EmitOptions) -> Result<Vec<PathB
     if !valid_time {
         return Err(format!("--slurm-time: expected [D-]HH:MM:SS, got {:?}", o.slurm_time));
     }
+    if dir.display().to_string().contains(char::is_whitespace) {
+        return Err(format!(
+            "--emit slurm: #SBATCH lines cannot quote paths; the sweep folder {:?} must not contain spaces",
+            dir.display().to_string()
+        ));
+    }
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
     let mut s = String::from("#!/bin/bash\n");
