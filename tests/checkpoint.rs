@@ -32,21 +32,17 @@ fn physics(dir: &Path) -> Vec<Vec<u64>> {
         .collect()
 }
 
-#[test]
-fn a_resumed_run_is_bitwise_identical_and_bad_checkpoints_are_refused() {
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron");
-    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("checkpoint-cache");
-    let cache = cache.to_str().unwrap();
-    let common = ["--speeds", "1.27,1.58", "--spinup-revs", "0.1", "--measure-revs", "0.2", "--quiet", "--cache-dir", cache];
-
-    let through = tmp("through");
+/// Run `scene` through, and again stopped at its first checkpoint (every `every` s) and resumed.
+/// Returns the two output folders, the checkpoint and what `resume` printed.
+fn through_and_resumed(scene: &str, name: &str, common: &[&str], every: &str) -> (PathBuf, PathBuf, PathBuf, String) {
+    let through = tmp(&format!("{name}_through"));
     let mut a = vec!["run", scene, "--out", through.to_str().unwrap()];
     a.extend(common);
     let (code, out, err) = grist(&a);
     assert_eq!(code, 0, "{out}{err}");
 
-    let stopped = tmp("stopped");
-    let mut a = vec!["run", scene, "--out", stopped.to_str().unwrap(), "--checkpoint-every", "0.03", "--stop-after-checkpoint"];
+    let stopped = tmp(&format!("{name}_stopped"));
+    let mut a = vec!["run", scene, "--out", stopped.to_str().unwrap(), "--checkpoint-every", every, "--stop-after-checkpoint"];
     a.extend(common);
     let (code, _, err) = grist(&a);
     assert_eq!(code, 1, "{err}");
@@ -56,6 +52,16 @@ fn a_resumed_run_is_bitwise_identical_and_bad_checkpoints_are_refused() {
 
     let (code, out, err) = grist(&["resume", ckpt.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{out}{err}");
+    (through, stopped, ckpt, out)
+}
+
+#[test]
+fn a_resumed_run_is_bitwise_identical_and_bad_checkpoints_are_refused() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron");
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("checkpoint-cache");
+    let cache = cache.to_str().unwrap();
+    let common = ["--speeds", "1.27,1.58", "--spinup-revs", "0.1", "--measure-revs", "0.2", "--quiet", "--cache-dir", cache];
+    let (through, stopped, ckpt, out) = through_and_resumed(scene, "plain", &common, "0.03");
     assert!(out.contains("0 of 2 speeds done, 1.27 rev/s at step"), "{out}");
     assert_eq!(physics(&through), physics(&stopped), "the resumed run differs from the uninterrupted one");
 
@@ -99,20 +105,6 @@ fn a_resumed_run_with_liquid_bridges_is_bitwise_identical() {
     let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("checkpoint-cache");
     let cache = cache.to_str().unwrap();
     let common = ["--speeds", "1.27", "--spinup-revs", "0.1", "--measure-revs", "0.3", "--quiet", "--cache-dir", cache];
-
-    let through = tmp("capillary_through");
-    let mut a = vec!["run", scene, "--out", through.to_str().unwrap()];
-    a.extend(common);
-    let (code, out, err) = grist(&a);
-    assert_eq!(code, 0, "{out}{err}");
-
-    let stopped = tmp("capillary_stopped");
-    let mut a = vec!["run", scene, "--out", stopped.to_str().unwrap(), "--checkpoint-every", "0.1", "--stop-after-checkpoint"];
-    a.extend(common);
-    let (code, _, err) = grist(&a);
-    assert_eq!(code, 1, "{err}");
-    let ckpt = stopped.join("checkpoint.bin");
-    let (code, out, err) = grist(&["resume", ckpt.to_str().unwrap(), "--quiet"]);
-    assert_eq!(code, 0, "{out}{err}");
+    let (through, stopped, _, _) = through_and_resumed(scene, "capillary", &common, "0.1");
     assert_eq!(physics(&through), physics(&stopped), "the resumed run with bridges differs from the uninterrupted one");
 }
