@@ -3,14 +3,7 @@
 
 use std::process::Command;
 
-fn short_slice(dir: &std::path::Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
-    let text = text.replace("max_time_s: 6.0,", "max_time_s: 0.5,");
-    assert!(text.contains("max_time_s: 0.5,"));
-    let path = dir.join("slice_short.ron");
-    std::fs::write(&path, text).unwrap();
-    path
-}
+mod common;
 
 fn run(scene: &std::path::Path, out: &std::path::Path, cache: &std::path::Path) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_grist"))
@@ -41,7 +34,7 @@ fn run(scene: &std::path::Path, out: &std::path::Path, cache: &std::path::Path) 
 fn run_reports_schema_and_power_growing_with_speed() {
     let dir = std::env::temp_dir().join(format!("grist_cli_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let scene = short_slice(&dir);
+    let scene = common::short_slice(&dir, 0.5);
     let cache = dir.join("cache");
     let r = run(&scene, &dir.join("out1"), &cache);
     for key in ["particle_count", "bed_mass_kg", "fill_height_m", "fill_fraction"] {

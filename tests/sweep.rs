@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+
 const GRIST: &str = env!("CARGO_BIN_EXE_grist");
 
 fn grist(args: &[&str]) -> Output {
@@ -24,16 +26,6 @@ fn fresh(name: &str) -> PathBuf {
     d
 }
 
-/// The slice with a short deposition (the bed is not the point here).
-fn short_slice(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
-    let text = text.replace("max_time_s: 6.0,", "max_time_s: 1.5,");
-    assert!(text.contains("max_time_s: 1.5,"));
-    let p = dir.join("slice.ron");
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
 fn power_of(report: &Path) -> f64 {
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
     r["speeds"][0]["power_w"].as_f64().unwrap()
@@ -42,7 +34,7 @@ fn power_of(report: &Path) -> f64 {
 #[test]
 fn sweep_runs_with_slurm_script_and_gnu_parallel_and_collects() {
     let dir = fresh("grid");
-    let scene = short_slice(&dir);
+    let scene = common::short_slice(&dir, 1.5);
     let sw = dir.join("sw");
     // Both axes act only while mixing, so all four cases share one bed.
     let out = ok(&grist(&[
@@ -146,7 +138,7 @@ fn sweep_runs_with_slurm_script_and_gnu_parallel_and_collects() {
 #[test]
 fn bad_sweeps_are_clear_errors() {
     let dir = fresh("bad");
-    let scene = short_slice(&dir);
+    let scene = common::short_slice(&dir, 1.5);
     let s = scene.to_str().unwrap();
     let out = dir.join("sw");
     let o = out.to_str().unwrap();

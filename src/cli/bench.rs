@@ -36,6 +36,7 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
         }
     }
     let mut csv = String::new();
+    let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
     println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
     for (k, &t) in args.threads.iter().enumerate() {
         let rate = n as f64 * args.steps as f64 / best[k];
@@ -46,7 +47,6 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
             best[k] / args.steps as f64 * 1e6,
             best[0] / best[k]
         );
-        let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
         csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
     }
     append_bench_csv(args.csv.as_deref(), &csv)

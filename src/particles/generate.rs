@@ -58,7 +58,8 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
     let nx = ((spec.length_m - 2.0 * clearance) / s).floor() as i64 + 1;
     let ny = ((2.0 * (spec.half_width_m - clearance)) / s).floor() as i64 + 1;
     let nz = ((spec.cover_height_m + spec.half_width_m - 2.0 * clearance) / s).floor() as i64 + 1;
-    let total = nx.max(0) as f64 * ny.max(0) as f64 * nz.max(0) as f64;
+    // the same bound scene validation applies, so a validated scene never fails here
+    let total = lattice_sites(spec.length_m, spec.half_width_m, spec.cover_height_m, spec.diameter_max_m, spec.spacing_factor);
     if total.is_nan() || total > MAX_LATTICE_SITES {
         return Err(format!(
             "the generation lattice would have {total:.3e} sites (drum box / (lattice_spacing_factor · d_max)³), more than \

@@ -8,8 +8,6 @@
 //! the same work per particle: the cost per particle-step should be flat.
 //! The copies are bonded afresh (one setCohesionNow step), then mixed as in `grist bench`.
 
-use bevy_ecs::system::RunSystemOnce;
-
 use crate::contact_laws::LawRegistry;
 use crate::core::ParticleInit;
 use crate::dynamics::Phase;
@@ -59,7 +57,6 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
     sim.world.insert_resource(Phase::ActivateCohesion { bond_new_contacts: scene.file.cohesion.bond_new_contacts });
     sim.step()?;
     sim.world.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: scene.file.cohesion.bond_new_contacts });
-    sim.world.run_system_once(crate::particles::cache::gather_particles).map_err(|e| RunError::Other(e.to_string()))?;
     Ok((sim, left_out))
 }
 

@@ -106,3 +106,15 @@ pub fn wall_contacts<L: ContactLaw>(sim: &Sim, p: usize) -> Vec<(u16, grist::col
         .map(|k| (wc.wall[k], wc.contact[k], wc.force[k], hist.wall[k]))
         .collect()
 }
+
+/// `scenes/drum_slice.ron` with its deposition capped at `max_time_s`, written to `dir/slice_short.ron`
+/// (for CLI tests where the bed itself is not the point).
+pub fn short_slice(dir: &std::path::Path, max_time_s: f64) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron")).unwrap();
+    let capped = format!("max_time_s: {max_time_s:?},");
+    let text = text.replace("max_time_s: 6.0,", &capped);
+    assert!(text.contains(&capped));
+    let path = dir.join("slice_short.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
