@@ -8,7 +8,7 @@
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
-use crate::collision::{NeighborList, PairContacts, Touch, WALL_SLOTS, WallContacts};
+use crate::collision::{NeighborList, PairContacts, Touch, WallContacts};
 use crate::contact_laws::{ContactHistory, ContactLaw, LawParams, pair_geom, pair_info, wall_geom, wall_info};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
@@ -53,7 +53,7 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     let wall_one = |k: usize, h: &mut L::History| {
         let touch = wc.touch[k];
         if touch != Touch::None {
-            let (w, part) = (wc.wall[k], k / WALL_SLOTS);
+            let (w, part) = (wc.wall[k], wc.particle[k] as usize);
             init_and_bond(touch, &wall_info(m, &walls, c, w, part), &wall_geom(c, &walls, w, part, &wc.contact[k], touch, dt), h);
         }
     };

@@ -115,6 +115,17 @@ fn bench_scaling(
             }
         }
         println!("{n:9} particles: a Verlet rebuild every {:.1} steps", timed_steps as f64 / rebuilds.max(1) as f64);
+        {
+            let list = sim.world.resource::<crate::collision::NeighborList>();
+            let pc = sim.world.resource::<crate::collision::PairContacts>();
+            let wc = sim.world.resource::<crate::collision::WallContacts>();
+            println!(
+                "{n:9} particles: per particle {:.2} candidate pairs, {:.2} pair contacts, {:.3} wall contacts",
+                list.pairs.len() as f64 / n as f64,
+                pc.count_real() as f64 / n as f64,
+                wc.count_real() as f64 / n as f64
+            );
+        }
         let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
         for (k, &t) in args.threads.iter().enumerate() {
             let rate = n as f64 * steps as f64 / best[k];

@@ -3,7 +3,8 @@
 //! [`crate::contact_laws::ContactHistory`], aligned slot for slot.
 //!
 //! Layout (STYLE.md "contacts live in a resource"): particle pairs are the slots of the Verlet list
-//! ([`crate::collision::NeighborList::pairs`]); wall contacts are [`WALL_SLOTS`] fixed slots per particle.
+//! ([`crate::collision::NeighborList::pairs`]); wall contacts are a compact list sorted by particle
+//! ([`WallContacts`]).
 //! Both are flat arrays, so the hot loops run over dense memory and the force reduction visits every
 //! contact of a particle in one fixed order, whatever the thread count.
 
@@ -22,13 +23,6 @@ pub struct ContactPoint {
     /// u_n \[m\], > 0 when overlapping.
     pub overlap_m: f64,
 }
-
-/// Wall-contact slots per particle. A sphere touching more wall parts at once than this is reported as
-/// a blow-up. Four is the most the drum allows: trough, end wall, blade and arm near an end.
-pub const WALL_SLOTS: usize = 4;
-
-/// Marker of a free wall slot.
-pub const NO_WALL: u16 = u16::MAX;
 
 /// Whether a slot holds a real contact (Yade's `isReal`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -90,11 +84,22 @@ impl PairContacts {
     }
 }
 
-/// Particle–wall contact state: slots `p*WALL_SLOTS .. (p+1)*WALL_SLOTS` belong to particle p.
+/// Particle–wall contacts: a compact list of the contacts that exist, sorted by particle, so that a
+/// grain away from the walls (most of them) costs one index and nothing else.
+///
+/// Particle p's entries are `start[p]..start[p+1]`: the contacts it kept from the last step, in their old
+/// order, then those created this step, in the order the detection found them. The list is rebuilt by
+/// every detection; `remap` says where each entry was before, so law history can follow it.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct WallContacts {
-    /// Wall id of the slot, or [`NO_WALL`].
+    /// Length particles + 1.
+    pub start: Vec<u32>,
+    /// The particle of each entry.
+    pub particle: Vec<u32>,
+    /// The wall part of each entry.
     pub wall: Vec<u16>,
+    /// `New` or `Existing` after detection; the law sets `None` on a contact it ends (dropped at the
+    /// next detection).
     pub touch: Vec<Touch>,
     /// This step's normal (from the wall to the particle) and overlap.
     pub contact: Vec<ContactPoint>,
@@ -104,20 +109,30 @@ pub struct WallContacts {
     pub moment: Vec<DVec3>,
     /// Contact point of this step's law evaluation \[m\] (for lever arms after the particle moved).
     pub point: Vec<DVec3>,
-    /// Wall slots whose contact was created this step, ascending.
+    /// Entries created this step, ascending.
     pub new_slots: Vec<u32>,
+    /// Per entry, its index before this step's detection, or [`crate::collision::neighbor_list::NO_SLOT`] for a new contact.
+    pub remap: Vec<u32>,
 }
 
 impl WallContacts {
-    /// Resize to `n` particles (new slots are free).
-    pub fn resize(&mut self, n: usize) {
-        let m = n * WALL_SLOTS;
-        self.wall.resize(m, NO_WALL);
-        self.touch.resize(m, Touch::None);
-        self.contact.resize(m, ContactPoint::default());
-        self.force.resize(m, DVec3::ZERO);
-        self.moment.resize(m, DVec3::ZERO);
-        self.point.resize(m, DVec3::ZERO);
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.particle.len()
+    }
+
+    /// True when no particle touches a wall.
+    pub fn is_empty(&self) -> bool {
+        self.particle.is_empty()
+    }
+
+    /// The entries of particle `p` (empty before the first detection).
+    #[inline]
+    pub fn of(&self, p: usize) -> std::ops::Range<usize> {
+        match (self.start.get(p), self.start.get(p + 1)) {
+            (Some(&a), Some(&b)) => a as usize..b as usize,
+            _ => 0..0,
+        }
     }
 
     /// Number of real wall contacts.

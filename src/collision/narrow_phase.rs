@@ -8,7 +8,9 @@
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
-use super::contacts::{ContactPoint, NO_WALL, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts};
+use glam::DVec3;
+
+use super::contacts::{ContactPoint, PairContacts, SlotForce, Touch, WallContacts};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
@@ -18,13 +20,8 @@ use crate::particles::ParticleCache;
 pub fn remap_pair_contacts(
     list: Res<NeighborList>,
     mut pc: ResMut<PairContacts>,
-    cache: Res<ParticleCache>,
-    mut wc: ResMut<WallContacts>,
     mut health: ResMut<Health>,
 ) {
-    if wc.wall.len() != cache.len() * WALL_SLOTS {
-        wc.resize(cache.len());
-    }
     let Some(remap) = &list.remap else { return };
     let old_real = pc.touch.iter().filter(|t| t.is_real()).count();
     let touch: Vec<Touch> = remap.iter().map(|&o| if o == NO_SLOT { Touch::None } else { pc.touch[o as usize] }).collect();
@@ -74,60 +71,83 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     pc.new_slots = pc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
 }
 
-/// Particle–wall detection and geometry (set `NarrowPhase`).
-pub fn detect_wall_contacts(
-    walls: Res<Walls>,
-    list: Res<NeighborList>,
-    cache: Res<ParticleCache>,
-    mut wc: ResMut<WallContacts>,
-    mut health: ResMut<Health>,
-) {
+/// One wall contact as the detection builds it: (particle, wall part, touch, geometry, index before).
+type WallEntry = (u32, u16, Touch, ContactPoint, u32);
+
+/// Particles per task of the wall detection (the output of one task is one small vector).
+const WALL_CHUNK: usize = 512;
+
+/// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
+/// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the
+/// law decides when they end), then gains the parts it newly touches.
+pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>) {
     let c = &*cache;
-    let wc = &mut *wc;
-    let overflow = (wc.wall.par_chunks_mut(WALL_SLOTS), wc.touch.par_chunks_mut(WALL_SLOTS), wc.contact.par_chunks_mut(WALL_SLOTS))
+    let n = c.len();
+    let old = &*wc;
+    let chunks: Vec<Vec<WallEntry>> = (0..n.div_ceil(WALL_CHUNK))
         .into_par_iter()
-        .enumerate()
-        .with_min_len(128)
-        .filter_map(|(p, (ids, touch, contact))| {
-            let (x, r) = (c.pos[p], c.radius[p]);
-            // 1. existing contacts: update geometry (the law decides whether they end)
-            for k in 0..WALL_SLOTS {
-                if ids[k] != NO_WALL {
-                    let near = walls.list[ids[k] as usize].shape.nearest(x);
-                    contact[k] = ContactPoint { normal: near.normal, normal_prev: contact[k].normal, overlap_m: r - near.gap_m };
-                    touch[k] = Touch::Existing;
+        .map(|chunk| {
+            let mut out: Vec<WallEntry> = Vec::new();
+            for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
+                let (x, r) = (c.pos[p], c.radius[p]);
+                let first = out.len();
+                // 1. contacts kept from the last step
+                for k in old.of(p) {
+                    if old.touch[k].is_real() {
+                        let near = walls.list[old.wall[k] as usize].shape.nearest(x);
+                        let cp = ContactPoint { normal: near.normal, normal_prev: old.contact[k].normal, overlap_m: r - near.gap_m };
+                        out.push((p as u32, old.wall[k], Touch::Existing, cp, k as u32));
+                    }
+                }
+                // 2. new contacts with parts not already touched
+                let rho = (x.y * x.y + x.z * x.z).sqrt();
+                let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
+                let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
+                for &id in statics.chain(walls.parts_near_x(x.x).iter()) {
+                    let w = &walls.list[id as usize];
+                    if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
+                        continue;
+                    }
+                    if out[first..].iter().any(|e| e.1 == id) {
+                        continue;
+                    }
+                    let near = w.shape.nearest(x);
+                    if near.gap_m >= r {
+                        continue;
+                    }
+                    let cp = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
+                    out.push((p as u32, id, Touch::New, cp, NO_SLOT));
                 }
             }
-            // 2. new contacts with parts not already in a slot
-            let rho = (x.y * x.y + x.z * x.z).sqrt();
-            let mut overflow = false;
-            let near_mask = list.static_near[p];
-            let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
-            for &id in statics.chain(walls.parts_near_x(x.x).iter()) {
-                let w = &walls.list[id as usize];
-                if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
-                    continue;
-                }
-                if ids.contains(&id) {
-                    continue;
-                }
-                let near = w.shape.nearest(x);
-                if near.gap_m >= r {
-                    continue;
-                }
-                let Some(k) = ids.iter().position(|&s| s == NO_WALL) else {
-                    overflow = true;
-                    continue;
-                };
-                ids[k] = id;
-                contact[k] = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
-                touch[k] = Touch::New;
-            }
-            if overflow { Some(p) } else { None }
+            out
         })
-        .min();
-    wc.new_slots = wc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
-    if let Some(p) = overflow {
-        health.fail(format!("particle {p} touches more than {WALL_SLOTS} wall parts at once (wall-slot overflow)"));
+        .collect();
+    let total: usize = chunks.iter().map(Vec::len).sum();
+    let mut next = WallContacts {
+        start: vec![0; n + 1],
+        particle: Vec::with_capacity(total),
+        wall: Vec::with_capacity(total),
+        touch: Vec::with_capacity(total),
+        contact: Vec::with_capacity(total),
+        force: vec![DVec3::ZERO; total],
+        moment: vec![DVec3::ZERO; total],
+        point: vec![DVec3::ZERO; total],
+        new_slots: Vec::new(),
+        remap: Vec::with_capacity(total),
+    };
+    for (p, w, touch, cp, before) in chunks.into_iter().flatten() {
+        next.start[p as usize + 1] += 1;
+        if touch == Touch::New {
+            next.new_slots.push(next.particle.len() as u32);
+        }
+        next.particle.push(p);
+        next.wall.push(w);
+        next.touch.push(touch);
+        next.contact.push(cp);
+        next.remap.push(before);
     }
+    for p in 0..n {
+        next.start[p + 1] += next.start[p];
+    }
+    *wc = next;
 }

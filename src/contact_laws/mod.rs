@@ -5,6 +5,7 @@
 //! computation. [`ContactLawPlugin<L>`] then registers, for that law only:
 //! - `ContactHistory<L::History>` (a resource aligned slot for slot with the core's contact arrays),
 //! - [`remap_history::<L>`] in `BroadPhase` (history follows pairs across Verlet rebuilds),
+//! - [`remap_wall_history::<L>`] in `NarrowPhase` (history follows the rebuilt wall-contact list),
 //! - [`crate::bonds::lifecycle::init_contacts_and_bonds::<L>`] in `Bonds` (new contacts get physics; bonds form),
 //! - [`apply_contact_law::<L>`] in `Forces`.
 //!
@@ -24,9 +25,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
-use crate::collision::{
-    ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WALL_SLOTS, WallContacts, neighbor_list::NO_SLOT,
-};
+use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WallContacts, neighbor_list::NO_SLOT};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
@@ -124,8 +123,8 @@ pub struct ActiveLaw {
     pub name: &'static str,
     /// Serialise the history (postcard bytes); `keep` restricts the pair history to those slots.
     pub save_history: fn(&World, Option<&[usize]>) -> Vec<u8>,
-    /// Restore a history saved by `save_history` of the same law.
-    pub load_history: fn(&mut World, &[u8]) -> Result<(), String>,
+    /// Restore a history saved by `save_history` of the same law, which must hold (pair, wall) entries.
+    pub load_history: fn(&mut World, &[u8], (usize, usize)) -> Result<(), String>,
     /// Number of bonded particle pairs.
     pub count_bonds: fn(&World) -> usize,
     /// Per pair slot: a real contact that is bonded.
@@ -157,6 +156,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
         });
         sim.schedule.add_systems((
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
+            remap_wall_history::<L>.in_set(StepSystems::NarrowPhase).after(crate::collision::narrow_phase::detect_wall_contacts),
             crate::bonds::lifecycle::init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
             apply_contact_law::<L>.in_set(StepSystems::Forces),
         ));
@@ -176,9 +176,18 @@ fn save_history<L: ContactLaw>(world: &World, keep: Option<&[usize]>) -> Vec<u8>
     postcard::to_stdvec(&(&pair, &h.wall)).expect("history serialises: plain data")
 }
 
-fn load_history<L: ContactLaw>(world: &mut World, bytes: &[u8]) -> Result<(), String> {
+fn load_history<L: ContactLaw>(world: &mut World, bytes: &[u8], lens: (usize, usize)) -> Result<(), String> {
     let (pair, wall): (Vec<L::History>, Vec<L::History>) =
         postcard::from_bytes(bytes).map_err(|e| format!("contact history of law {} does not decode: {e}", L::NAME))?;
+    if (pair.len(), wall.len()) != lens {
+        return Err(format!(
+            "contact history holds {} pair and {} wall entries, the contacts {} and {}",
+            pair.len(),
+            wall.len(),
+            lens.0,
+            lens.1
+        ));
+    }
     let mut h = world.resource_mut::<ContactHistory<L>>();
     h.pair = pair;
     h.wall = wall;
@@ -240,13 +249,17 @@ impl LawRegistry {
 }
 
 /// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
-pub fn remap_history<L: ContactLaw>(list: Res<NeighborList>, cache: Res<ParticleCache>, mut hist: ResMut<ContactHistory<L>>) {
-    if hist.wall.len() != cache.len() * WALL_SLOTS {
-        hist.wall.resize(cache.len() * WALL_SLOTS, L::History::default());
-    }
+pub fn remap_history<L: ContactLaw>(list: Res<NeighborList>, mut hist: ResMut<ContactHistory<L>>) {
     let Some(remap) = &list.remap else { return };
     let old = std::mem::take(&mut hist.pair);
     hist.pair = remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
+}
+
+/// Keep law history aligned with the wall-contact list the detection rebuilt (set `NarrowPhase`).
+/// New contacts get the default history; the bond system initialises them.
+pub fn remap_wall_history<L: ContactLaw>(wc: Res<WallContacts>, mut hist: ResMut<ContactHistory<L>>) {
+    let old = std::mem::take(&mut hist.wall);
+    hist.wall = wc.remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
 }
 
 /// What a law knows about particles i and j (materials, masses, orientations).
@@ -359,15 +372,15 @@ pub fn apply_contact_law<L: ContactLaw>(
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
     let wc = &mut *wc;
-    let worst_wall = (&mut wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
+    let worst_wall = (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
         .into_par_iter()
         .enumerate()
-        .with_min_len(2048)
-        .filter_map(|(k, (w, touch, cp, h, f, mom, point))| {
+        .with_min_len(256)
+        .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| {
             if *touch == Touch::None {
                 return None;
             }
-            let part = k / WALL_SLOTS;
+            let part = part as usize;
             let g = wall_geom(c, &walls, *w, part, cp, *touch, dt);
             match L::compute(p, &wall_info(m, &walls, c, *w, part), &g, h, dt) {
                 LawOutcome::Keep { force2, moment2 } => {
@@ -378,7 +391,8 @@ pub fn apply_contact_law<L: ContactLaw>(
                 }
                 LawOutcome::Erase => {
                     *touch = Touch::None;
-                    *w = crate::collision::NO_WALL;
+                    *f = DVec3::ZERO;
+                    *mom = DVec3::ZERO;
                     *h = L::History::default();
                     None
                 }
@@ -386,7 +400,7 @@ pub fn apply_contact_law<L: ContactLaw>(
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
     let worst = worse(worst_pair, worst_wall);
-    health.note_overlap(worst, &list.pairs, &wc.wall, c);
+    health.note_overlap(worst, &list.pairs, &wc.particle, &wc.wall, c);
     if !worst.0.is_finite() && worst.0 != f64::NEG_INFINITY {
         health.fail("non-finite contact overlap (NaN)".to_string());
     }

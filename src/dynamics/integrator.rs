@@ -1,7 +1,7 @@
 //! Force reduction and Yade's leapfrog (NewtonIntegrator, PHYSICS.md §5).
 //!
 //! For each particle, in parallel, with a fixed summation order (its pair slots ascending, then its
-//! wall slots), so the result does not depend on the thread count:
+//! wall contacts in list order), so the result does not depend on the thread count:
 //! - F = Σ contact forces, T = Σ (c − x) × f + moments;
 //! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
 //!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
@@ -11,7 +11,7 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::collision::{NeighborList, PairContacts, WALL_SLOTS, WallContacts};
+use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
@@ -101,7 +101,7 @@ pub fn integrate_leapfrog(
                     t += (pos[other as usize] - xp).cross(o.force2) - o.torque1;
                 }
             }
-            for k in p * WALL_SLOTS..(p + 1) * WALL_SLOTS {
+            for k in wc.of(p) {
                 if wc.touch[k].is_real() {
                     let fk = wc.force[k];
                     f += fk;

@@ -16,7 +16,7 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use super::{Effect, EffectKind, EffectParam, add_contact_effect};
-use crate::collision::{NeighborList, PairContacts, WALL_SLOTS, WallContacts};
+use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::geometry::Walls;
 use crate::materials::Materials;
 use crate::particles::ParticleCache;
@@ -74,12 +74,12 @@ pub fn apply_restitution(
         out.force2 -= cp.normal * (2.0 * xi * (m_red * kn).sqrt() * vn);
     });
     let wc = &mut *wc;
-    (&wc.wall, &wc.touch, &wc.contact, &wc.point, &mut wc.force).into_par_iter().enumerate().with_min_len(2048).for_each(
-        |(k, (w, touch, cp, point, f))| {
+    (&wc.particle, &wc.wall, &wc.touch, &wc.contact, &wc.point, &mut wc.force).into_par_iter().with_min_len(256).for_each(
+        |(&p, w, touch, cp, point, f)| {
             if !touch.is_real() {
                 return;
             }
-            let p = k / WALL_SLOTS;
+            let p = p as usize;
             let wall = &walls.list[*w as usize];
             let kn = harmonic_kn(young(wall.material) * 2.0 * c.radius[p], young(c.material[p]) * c.radius[p]);
             let vn = (c.vel[p] - wall.velocity_at(*point)).dot(cp.normal);

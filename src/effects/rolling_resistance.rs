@@ -16,7 +16,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Effect, EffectKind, EffectParam, add_contact_effect};
-use crate::collision::{NeighborList, PairContacts, WALL_SLOTS, WallContacts};
+use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::particles::ParticleCache;
@@ -68,12 +68,12 @@ pub fn apply_rolling_resistance(
         out.torque1 += m1;
     });
     let wc = &mut *wc;
-    (&wc.wall, &wc.touch, &wc.contact, &wc.force, &mut wc.moment).into_par_iter().enumerate().with_min_len(2048).for_each(
-        |(k, (w, touch, cp, f, mom))| {
+    (&wc.particle, &wc.wall, &wc.touch, &wc.contact, &wc.force, &mut wc.moment).into_par_iter().with_min_len(256).for_each(
+        |(&p, w, touch, cp, f, mom)| {
             if !touch.is_real() {
                 return;
             }
-            let p = k / WALL_SLOTS;
+            let p = p as usize;
             let w_rel = c.ang_vel[p] - walls.list[*w as usize].angular_velocity();
             *mom += cdt_torque(mu, w_rel, cp.normal, f.dot(cp.normal), c.radius[p], c.inertia[p], dt);
         },

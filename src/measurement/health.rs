@@ -3,7 +3,6 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::collision::WALL_SLOTS;
 use crate::particles::ParticleCache;
 
 /// Why a run stopped.
@@ -54,16 +53,23 @@ impl Health {
     }
 
     /// Check the step's worst overlap (ratio, slot, is_wall) against the limit.
-    pub fn note_overlap(&mut self, worst: (f64, usize, bool), pairs: &[[u32; 2]], wall_ids: &[u16], cache: &ParticleCache) {
+    pub fn note_overlap(
+        &mut self,
+        worst: (f64, usize, bool),
+        pairs: &[[u32; 2]],
+        wall_particle: &[u32],
+        wall_ids: &[u16],
+        cache: &ParticleCache,
+    ) {
         let (ratio, slot, is_wall) = worst;
         if !ratio.is_finite() && ratio != f64::NEG_INFINITY {
-            self.fail(format!("non-finite overlap in {}", describe(slot, is_wall, pairs, wall_ids)));
+            self.fail(format!("non-finite overlap in {}", describe(slot, is_wall, pairs, wall_particle, wall_ids)));
             return;
         }
         self.worst_overlap_ratio = self.worst_overlap_ratio.max(ratio);
         if ratio > self.max_overlap_ratio {
-            let what = describe(slot, is_wall, pairs, wall_ids);
-            let p = if is_wall { slot / WALL_SLOTS } else { pairs[slot][0] as usize };
+            let what = describe(slot, is_wall, pairs, wall_particle, wall_ids);
+            let p = if is_wall { wall_particle[slot] as usize } else { pairs[slot][0] as usize };
             self.fail(format!(
                 "overlap {:.3} of the radius exceeds the limit {} in {what} (particle {p} at {:?}, v = {:?} m/s)",
                 ratio, self.max_overlap_ratio, cache.pos[p], cache.vel[p]
@@ -72,9 +78,9 @@ impl Health {
     }
 }
 
-fn describe(slot: usize, is_wall: bool, pairs: &[[u32; 2]], wall_ids: &[u16]) -> String {
+fn describe(slot: usize, is_wall: bool, pairs: &[[u32; 2]], wall_particle: &[u32], wall_ids: &[u16]) -> String {
     if is_wall {
-        format!("the contact of particle {} with wall part {}", slot / WALL_SLOTS, wall_ids[slot])
+        format!("the contact of particle {} with wall part {}", wall_particle[slot], wall_ids[slot])
     } else {
         format!("the contact of particles {} and {}", pairs[slot][0], pairs[slot][1])
     }

@@ -10,7 +10,7 @@
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
-use crate::collision::{WALL_SLOTS, WallContacts};
+use crate::collision::WallContacts;
 use crate::dynamics::StepControl;
 use crate::geometry::{Agitator, WallKind, Walls};
 
@@ -32,7 +32,7 @@ pub struct AgitatorTorque {
 /// radius (1 %: a normal force of ~10 N at E = 20 MPa, r = 5 mm, i.e. ~1000 times its weight).
 pub const WEDGE_OVERLAP_RATIO: f64 = 0.01;
 
-/// Torque about the axis and wedge census (set `Measure`). Serial, in slot order: deterministic.
+/// Torque about the axis and wedge census (set `Measure`). Serial, in list order: deterministic.
 pub fn measure_agitator_torque(
     wc: Res<WallContacts>,
     walls: Res<Walls>,
@@ -43,16 +43,15 @@ pub fn measure_agitator_torque(
     let mut torque = 0.0;
     let mut contacts = 0;
     let mut wedged = 0;
-    for (p, ids) in wc.wall.chunks(WALL_SLOTS).enumerate() {
+    for p in 0..wc.start.len().saturating_sub(1) {
         let mut blade = false;
         let mut trough = false;
         let squeeze = |slot: usize| wc.contact[slot].overlap_m > WEDGE_OVERLAP_RATIO * cache.radius[p];
-        for (k, &id) in ids.iter().enumerate() {
-            let slot = p * WALL_SLOTS + k;
+        for slot in wc.of(p) {
             if !wc.touch[slot].is_real() {
                 continue;
             }
-            let w = &walls.list[id as usize];
+            let w = &walls.list[wc.wall[slot] as usize];
             if w.kind.is_agitator() {
                 let point = wc.point[slot];
                 let f_on_agitator = -wc.force[slot];

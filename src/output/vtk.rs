@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
-use crate::collision::{NeighborList, PairContacts, WALL_SLOTS, WallContacts};
+use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::contact_laws::ActiveLaw;
 use crate::geometry::{Shape, Walls};
 use crate::particles::ParticleCache;
@@ -101,9 +101,9 @@ fn counts(world: &World, n: usize) -> (Vec<u32>, Vec<u32>) {
             }
         }
     }
-    for (k, t) in wc.touch.iter().enumerate() {
+    for (&p, t) in wc.particle.iter().zip(&wc.touch) {
         if t.is_real() {
-            contacts[k / WALL_SLOTS] += 1;
+            contacts[p as usize] += 1;
         }
     }
     (bonds, contacts)

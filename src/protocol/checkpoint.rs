@@ -15,7 +15,7 @@ use super::snapshot::Snapshot;
 use crate::scene::Scene;
 
 /// Version of the checkpoint layout; bump it when the layout or the meaning of a field changes.
-pub const CHECKPOINT_FORMAT: u32 = 2;
+pub const CHECKPOINT_FORMAT: u32 = 3;
 
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"GRISTCKP";

@@ -17,7 +17,7 @@ use crate::particles::{AngularVelocity, Orientation, ParticleIndex, Position, Ve
 use crate::sim::Sim;
 
 /// Version of the snapshot layout; bump it when the layout or the physics that produced it changes.
-pub const SNAPSHOT_FORMAT: u32 = 3;
+pub const SNAPSHOT_FORMAT: u32 = 4;
 
 /// One particle's dynamic state.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -40,7 +40,8 @@ pub struct Snapshot {
     pub pairs: Vec<[u32; 2]>,
     pub pair_touch: Vec<u8>,
     pub pair_normal: Vec<DVec3>,
-    /// Wall slots (all of them).
+    /// Wall contacts, in list order (sorted by particle): particle, wall part, touch state, last normal.
+    pub wall_particle: Vec<u32>,
     pub wall_ids: Vec<u16>,
     pub wall_touch: Vec<u8>,
     pub wall_normal: Vec<DVec3>,
@@ -85,6 +86,7 @@ impl Snapshot {
             pairs,
             pair_touch,
             pair_normal,
+            wall_particle: wc.particle.clone(),
             wall_ids: wc.wall.clone(),
             wall_touch: wc.touch.iter().map(|t| *t as u8).collect(),
             wall_normal: wc.contact.iter().map(|c| c.normal).collect(),
@@ -106,12 +108,12 @@ impl Snapshot {
         if n != self.particles.len() {
             return Err(format!("snapshot holds {} particles, the scene has {n}", self.particles.len()));
         }
-        if self.wall_ids.len() != n * crate::collision::WALL_SLOTS {
-            return Err(format!(
-                "snapshot has {} wall slots, this grist uses {} per particle",
-                self.wall_ids.len(),
-                crate::collision::WALL_SLOTS
-            ));
+        let m = self.wall_particle.len();
+        if self.wall_ids.len() != m || self.wall_touch.len() != m || self.wall_normal.len() != m {
+            return Err("snapshot's wall-contact arrays differ in length".to_string());
+        }
+        if self.wall_particle.windows(2).any(|w| w[0] > w[1]) || self.wall_particle.last().is_some_and(|&p| p as usize >= n) {
+            return Err(format!("snapshot's wall contacts are not sorted by particle 0..{n}"));
         }
         for (i, mut x, mut v, mut w, mut o) in q.iter_mut(&mut sim.world) {
             let s = &self.particles[i.0 as usize];
@@ -137,14 +139,31 @@ impl Snapshot {
             pc.resize(m);
         }
         {
-            let mut wc = sim.world.resource_mut::<WallContacts>();
-            wc.wall = self.wall_ids.clone();
-            wc.touch = self.wall_touch.iter().map(|&b| touch_from(b)).collect();
-            wc.contact =
-                self.wall_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
-            wc.resize(n);
+            let mut start = vec![0u32; n + 1];
+            for &p in &self.wall_particle {
+                start[p as usize + 1] += 1;
+            }
+            for p in 0..n {
+                start[p + 1] += start[p];
+            }
+            *sim.world.resource_mut::<WallContacts>() = WallContacts {
+                start,
+                particle: self.wall_particle.clone(),
+                wall: self.wall_ids.clone(),
+                touch: self.wall_touch.iter().map(|&b| touch_from(b)).collect(),
+                contact: self
+                    .wall_normal
+                    .iter()
+                    .map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 })
+                    .collect(),
+                force: vec![DVec3::ZERO; m],
+                moment: vec![DVec3::ZERO; m],
+                point: vec![DVec3::ZERO; m],
+                new_slots: Vec::new(),
+                remap: (0..m as u32).collect(),
+            };
         }
-        (law.load_history)(&mut sim.world, &self.history)?;
+        (law.load_history)(&mut sim.world, &self.history, (self.pairs.len(), m))?;
         for mut a in sim.world.query::<&mut Agitator>().iter_mut(&mut sim.world) {
             a.angle_rad = self.agitator_angle_rad;
         }
