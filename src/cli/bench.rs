@@ -96,10 +96,12 @@ fn bench_scaling(
         let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
         let n = copies * bed.len() - left_out;
         tracing::info!(copies, particles = n, left_out, "tiled bed");
+
         let steps = args.scaling_steps;
         sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
         sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
         sim.run_steps(args.scaling_warmup)?;
+
         let mut best = vec![f64::INFINITY; args.threads.len()];
         let (mut timed_steps, mut rebuilds) = (0u64, 0u64);
         for _ in 0..args.repeat.max(1) {
@@ -125,6 +127,15 @@ fn bench_scaling(
                 pc.count_real() as f64 / n as f64,
                 wc.count_real() as f64 / n as f64
             );
+            let census = crate::protocol::scaling::memory_census(&sim.world);
+            let rss = crate::protocol::scaling::rss_bytes().unwrap_or(0) as usize;
+            let listed: usize = census.iter().map(|c| c.1).sum();
+            let parts: Vec<String> = census
+                .iter()
+                .chain(std::iter::once(&("the rest of the process", rss.saturating_sub(listed))))
+                .map(|(what, b)| format!("{what} {:.0}", *b as f64 / n as f64))
+                .collect();
+            println!("{n:9} particles: bytes per particle now: {}", parts.join(", "));
         }
         let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
         for (k, &t) in args.threads.iter().enumerate() {

@@ -129,6 +129,8 @@ pub struct ActiveLaw {
     pub count_bonds: fn(&World) -> usize,
     /// Per pair slot: a real contact that is bonded.
     pub bonded_slots: fn(&World) -> Vec<bool>,
+    /// Heap bytes the history holds (allocated capacity), for the memory census.
+    pub history_bytes: fn(&World) -> usize,
 }
 
 /// Registers law `L` in a [`Sim`].
@@ -153,6 +155,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
             load_history: load_history::<L>,
             count_bonds: count_bonds::<L>,
             bonded_slots: bonded_slots::<L>,
+            history_bytes: history_bytes::<L>,
         });
         sim.schedule.add_systems((
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
@@ -192,6 +195,11 @@ fn load_history<L: ContactLaw>(world: &mut World, bytes: &[u8], lens: (usize, us
     h.pair = pair;
     h.wall = wall;
     Ok(())
+}
+
+fn history_bytes<L: ContactLaw>(world: &World) -> usize {
+    let h = world.resource::<ContactHistory<L>>();
+    (h.pair.capacity() + h.wall.capacity()) * std::mem::size_of::<L::History>()
 }
 
 fn count_bonds<L: ContactLaw>(world: &World) -> usize {

@@ -60,12 +60,78 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
     Ok((sim, left_out))
 }
 
+/// Heap bytes of a vector's allocation.
+fn bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}
+
+/// Where the memory of a simulation sits: heap bytes (allocated capacity) of the dense arrays, by
+/// structure. The ECS tables, the allocator's slack and the binary are not in it.
+pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize)> {
+    use crate::collision::{NeighborList, PairContacts, WallContacts};
+    let c = world.resource::<ParticleCache>();
+    let l = world.resource::<NeighborList>();
+    let pc = world.resource::<PairContacts>();
+    let wc = world.resource::<WallContacts>();
+    let law = world.resource::<crate::contact_laws::ActiveLaw>();
+    vec![
+        (
+            "particle arrays",
+            bytes(&c.entity)
+                + bytes(&c.pos)
+                + bytes(&c.vel)
+                + bytes(&c.ang_vel)
+                + bytes(&c.ori)
+                + bytes(&c.radius)
+                + bytes(&c.mass)
+                + bytes(&c.inertia)
+                + bytes(&c.material)
+                + bytes(&c.kinematic)
+                + bytes(&c.force)
+                + bytes(&c.torque)
+                + bytes(&c.pos_next),
+        ),
+        (
+            "Verlet list",
+            bytes(&l.pairs)
+                + bytes(&l.pos_at_build)
+                + bytes(&l.incidence_start)
+                + bytes(&l.incidence)
+                + l.remap.as_ref().map_or(0, bytes)
+                + bytes(&l.static_near),
+        ),
+        ("pair contacts", bytes(&pc.touch) + bytes(&pc.contact) + bytes(&pc.out) + bytes(&pc.new_slots)),
+        (
+            "wall contacts",
+            bytes(&wc.start)
+                + bytes(&wc.particle)
+                + bytes(&wc.wall)
+                + bytes(&wc.touch)
+                + bytes(&wc.contact)
+                + bytes(&wc.force)
+                + bytes(&wc.moment)
+                + bytes(&wc.point)
+                + bytes(&wc.new_slots)
+                + bytes(&wc.remap),
+        ),
+        ("law history", (law.history_bytes)(world)),
+    ]
+}
+
+/// Resident memory of this process now (Linux `VmRSS`) \[bytes\]; None where unavailable.
+pub fn rss_bytes() -> Option<u64> {
+    status_kib("VmRSS:").map(|k| k * 1024)
+}
+
+fn status_kib(key: &str) -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with(key))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 /// Peak resident memory of this process so far (Linux `VmHWM`) \[bytes\]; None where unavailable.
 pub fn peak_rss_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
+    status_kib("VmHWM:").map(|k| k * 1024)
 }
 
 #[cfg(test)]
