@@ -8,7 +8,7 @@
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
-use crate::collision::{NeighborList, PairContacts, Touch, WallContacts};
+use crate::collision::{PairContacts, Touch, WallContacts};
 use crate::contact_laws::{ContactHistory, ContactLaw, LawParams, pair_geom, pair_info, wall_geom, wall_info};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
@@ -25,7 +25,6 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     walls: Res<Walls>,
     cache: Res<ParticleCache>,
     ctl: Res<StepControl>,
-    list: Res<NeighborList>,
     pc: Res<PairContacts>,
     wc: Res<WallContacts>,
     mut hist: ResMut<ContactHistory<L>>,
@@ -46,7 +45,7 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
     let pair_one = |slot: usize, h: &mut L::History| {
         let touch = pc.touch[slot];
         if touch != Touch::None {
-            let (i, j) = (list.pairs[slot][0] as usize, list.pairs[slot][1] as usize);
+            let (i, j) = (pc.pair[slot][0] as usize, pc.pair[slot][1] as usize);
             init_and_bond(touch, &pair_info(m, c, i, j), &pair_geom(c, i, j, &pc.contact[slot], touch, dt), h);
         }
     };

@@ -1,12 +1,12 @@
-//! Contact storage owned by the core: which candidate pairs and wall slots touch, their geometry, and
+//! Contact storage owned by the core: which particle pairs and wall parts touch, their geometry, and
 //! the forces the contact law wrote for them this step. Law-specific history lives beside it, in
-//! [`crate::contact_laws::ContactHistory`], aligned slot for slot.
+//! [`crate::contact_laws::ContactHistory`], aligned entry for entry.
 //!
-//! Layout (STYLE.md "contacts live in a resource"): particle pairs are the slots of the Verlet list
-//! ([`crate::collision::NeighborList::pairs`]); wall contacts are a compact list sorted by particle
-//! ([`WallContacts`]).
-//! Both are flat arrays, so the hot loops run over dense memory and the force reduction visits every
-//! contact of a particle in one fixed order, whatever the thread count.
+//! Layout (STYLE.md "contacts live in a resource"): both kinds are compact lists of the contacts that
+//! exist — [`PairContacts`], indexed from the Verlet slots, and [`WallContacts`], sorted by particle —
+//! as flat arrays, so the hot loops stream dense memory, a grain's storage follows its real contacts
+//! rather than its candidates, and the force reduction visits every contact of a particle in one fixed
+//! order, whatever the thread count.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -55,32 +55,77 @@ pub struct SlotForce {
     pub torque1: DVec3,
 }
 
-/// Particle–particle contact state, one entry per Verlet-list slot.
+/// Marker of a Verlet slot without a contact entry ([`PairContacts::of_slot`]).
+pub const NO_ENTRY: u32 = u32::MAX;
+
+/// Particle–particle contacts: one entry per pair that touches (or that an effect holds, see `held`),
+/// not one per Verlet candidate — about 1.2–1.8 entries per grain against 3.2 candidates in the drum.
+///
+/// Entries are sorted by pair after each Verlet rebuild; contacts created between rebuilds are
+/// appended in the order the narrow phase found them, and a contact that ends keeps its entry (touch
+/// `None`, force zero) until the next rebuild, so its pair gets the same entry back if it touches again.
+/// Law history ([`crate::contact_laws::ContactHistory::pair`]) is aligned entry for entry.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct PairContacts {
+    /// The two particles, i < j.
+    pub pair: Vec<[u32; 2]>,
     pub touch: Vec<Touch>,
+    /// Kept by an effect after the contact ended (a liquid bridge of `capillary_cohesion`): the entry
+    /// survives rebuilds and the effect writes its force into `out`.
+    pub held: Vec<bool>,
     /// This step's normal and overlap, and last step's normal (narrow phase).
     pub contact: Vec<ContactPoint>,
-    /// The law's output per slot; zero for slots without a contact, so the force reduction can add
-    /// every incident slot without looking at `touch`.
+    /// The law's output per entry; zero for entries without a contact (unless held), so the force
+    /// reduction can add every entry of a particle without looking at `touch`.
     pub out: Vec<SlotForce>,
+    /// Per Verlet slot, its entry or [`NO_ENTRY`].
+    pub of_slot: Vec<u32>,
     /// Real contacts dropped by a Verlet rebuild because their pair left the list (must stay 0).
     pub lost: u64,
-    /// Slots whose contact was created this step, ascending (the bond system visits only these).
+    /// Entries whose contact was created this step, ascending (the bond system visits only these).
     pub new_slots: Vec<u32>,
+    /// Set on the step of a Verlet rebuild: new entry → its entry before the rebuild.
+    pub remap: Option<Vec<u32>>,
 }
 
 impl PairContacts {
-    /// Resize every per-slot array to `n` slots (new slots: no contact).
-    pub fn resize(&mut self, n: usize) {
-        self.touch.resize(n, Touch::None);
-        self.contact.resize(n, ContactPoint::default());
-        self.out.resize(n, SlotForce::default());
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.pair.len()
+    }
+
+    /// True without entries.
+    pub fn is_empty(&self) -> bool {
+        self.pair.is_empty()
+    }
+
+    /// Append an entry for `pair` (no force yet) and return its index.
+    pub fn push(&mut self, pair: [u32; 2], touch: Touch, contact: ContactPoint) -> u32 {
+        if self.pair.len() == self.pair.capacity() {
+            // grow by an eighth, not Vec's doubling: these arrays are most of a large run's memory
+            let more = self.pair.len() / 8 + 64;
+            self.pair.reserve_exact(more);
+            self.touch.reserve_exact(more);
+            self.held.reserve_exact(more);
+            self.contact.reserve_exact(more);
+            self.out.reserve_exact(more);
+        }
+        self.pair.push(pair);
+        self.touch.push(touch);
+        self.held.push(false);
+        self.contact.push(contact);
+        self.out.push(SlotForce::default());
+        (self.pair.len() - 1) as u32
     }
 
     /// Number of real contacts.
     pub fn count_real(&self) -> usize {
         self.touch.iter().filter(|t| t.is_real()).count()
+    }
+
+    /// The entry of the real contact between particles i < j, if any.
+    pub fn find(&self, i: u32, j: u32) -> Option<usize> {
+        (0..self.len()).find(|&k| self.pair[k] == [i, j] && self.touch[k].is_real())
     }
 }
 

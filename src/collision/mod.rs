@@ -5,6 +5,6 @@ pub mod geom;
 pub mod narrow_phase;
 pub mod neighbor_list;
 
-pub use contacts::{ContactPoint, PairContacts, SlotForce, Touch, WallContacts};
+pub use contacts::{ContactPoint, NO_ENTRY, PairContacts, SlotForce, Touch, WallContacts};
 pub use geom::ContactGeom;
 pub use neighbor_list::NeighborList;

@@ -10,25 +10,49 @@ use rayon::prelude::*;
 
 use glam::DVec3;
 
-use super::contacts::{ContactPoint, PairContacts, SlotForce, Touch, WallContacts};
+use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, Touch, WallContacts};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
 
-/// After a Verlet rebuild, move contact state to the new slots (set `BroadPhase`, after the rebuild).
-pub fn remap_pair_contacts(
-    list: Res<NeighborList>,
-    mut pc: ResMut<PairContacts>,
-    mut health: ResMut<Health>,
-) {
+/// After a Verlet rebuild, rebuild the pair entries in the new slot order (set `BroadPhase`, after the
+/// rebuild): real and held entries follow their pair; ended ones are dropped.
+pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>, mut health: ResMut<Health>) {
+    pc.remap = None;
     let Some(remap) = &list.remap else { return };
-    let old_real = pc.touch.iter().filter(|t| t.is_real()).count();
-    let touch: Vec<Touch> = remap.iter().map(|&o| if o == NO_SLOT { Touch::None } else { pc.touch[o as usize] }).collect();
-    let contact: Vec<ContactPoint> =
-        remap.iter().map(|&o| if o == NO_SLOT { ContactPoint::default() } else { pc.contact[o as usize] }).collect();
-    let new_real = touch.iter().filter(|t| t.is_real()).count();
-    pc.lost += (old_real - new_real) as u64;
+    let old = std::mem::take(&mut *pc);
+    let live = |e: usize| old.touch[e].is_real() || old.held[e];
+    // Room for the contacts that appear before the next rebuild, so the arrays are not doubled then.
+    let room = old.len() + old.len() / 8 + 64;
+    let mut next = PairContacts {
+        lost: old.lost,
+        of_slot: vec![NO_ENTRY; remap.len()],
+        pair: Vec::with_capacity(room),
+        touch: Vec::with_capacity(room),
+        held: Vec::with_capacity(room),
+        contact: Vec::with_capacity(room),
+        out: Vec::with_capacity(room),
+        ..Default::default()
+    };
+    let mut entry_remap = Vec::with_capacity(room);
+    for (slot, &o) in remap.iter().enumerate() {
+        let Some(&e) = (o != NO_SLOT).then(|| old.of_slot.get(o as usize)).flatten() else { continue };
+        let e = e as usize;
+        if e == NO_ENTRY as usize || !live(e) {
+            continue;
+        }
+        next.of_slot[slot] = next.len() as u32;
+        next.pair.push(old.pair[e]);
+        next.touch.push(old.touch[e]);
+        next.held.push(old.held[e]);
+        next.contact.push(old.contact[e]);
+        next.out.push(old.out[e]);
+        entry_remap.push(e as u32);
+    }
+    let old_real = old.count_real();
+    let new_real = next.count_real();
+    next.lost += (old_real - new_real) as u64;
     if old_real != new_real {
         // Cannot happen while the skin exceeds every real contact's gap; if it does, the run is wrong.
         health.fail(format!(
@@ -37,37 +61,64 @@ pub fn remap_pair_contacts(
             list.skin_m
         ));
     }
-    pc.touch = touch;
-    pc.contact = contact;
-    let out = remap.iter().map(|&o| if o == NO_SLOT { SlotForce::default() } else { pc.out[o as usize] }).collect();
-    pc.out = out;
-    let n = remap.len();
-    pc.resize(n);
+    next.remap = Some(entry_remap);
+    *pc = next;
 }
 
-/// Particle–particle detection and geometry (set `NarrowPhase`).
+/// Particle–particle detection and geometry (set `NarrowPhase`): update every entry (an ended or held
+/// one becomes a new contact when its pair touches again), then append the candidates that touch for
+/// the first time since the last rebuild, in slot order.
 pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>) {
     let c = &*cache;
     let pc = &mut *pc;
-    (&list.pairs, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).for_each(|(pair, touch, contact)| {
+    // Geometry of a touching pair (i, j): normal from i to j, overlap; None when apart.
+    let touching = |pair: &[u32; 2], existing: bool| {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
         let d = c.pos[j] - c.pos[i];
         let dist2 = d.length_squared();
         let rsum = c.radius[i] + c.radius[j];
-        let existing = touch.is_real();
-        if existing {
-            *touch = Touch::Existing;
-        } else if dist2 <= rsum * rsum {
-            *touch = Touch::New;
-        } else {
-            return;
+        if !existing && dist2 > rsum * rsum {
+            return None;
         }
         let dist = dist2.sqrt();
-        let normal = d / dist;
+        Some((d / dist, rsum - dist))
+    };
+    (&pc.pair, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).for_each(|(pair, touch, contact)| {
+        let existing = touch.is_real();
+        let Some((normal, overlap_m)) = touching(pair, existing) else { return };
         let normal_prev = if existing { contact.normal } else { normal };
-        *contact = ContactPoint { normal, normal_prev, overlap_m: rsum - dist };
+        *touch = if existing { Touch::Existing } else { Touch::New };
+        *contact = ContactPoint { normal, normal_prev, overlap_m };
     });
-    // rayon's collect keeps the sequential order, so the list is ascending whatever the thread count
+    if pc.of_slot.len() != list.pairs.len() {
+        // a list built without its remap (a restored or hand-edited state): index it afresh
+        pc.of_slot = vec![NO_ENTRY; list.pairs.len()];
+        let mut by_pair: Vec<(usize, [u32; 2])> = (0..pc.len()).map(|e| (e, pc.pair[e])).collect();
+        by_pair.sort_unstable_by_key(|x| x.1);
+        for (slot, p) in list.pairs.iter().enumerate() {
+            if let Ok(k) = by_pair.binary_search_by_key(p, |x| x.1) {
+                pc.of_slot[slot] = by_pair[k].0 as u32;
+            }
+        }
+    }
+    // rayon's collect keeps the sequential order, so entries are appended in slot order whatever the
+    // thread count
+    let fresh: Vec<(u32, ContactPoint)> = (&list.pairs, &pc.of_slot)
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(1024)
+        .filter_map(|(slot, (pair, &e))| {
+            if e != NO_ENTRY {
+                return None;
+            }
+            let (normal, overlap_m) = touching(pair, false)?;
+            Some((slot as u32, ContactPoint { normal, normal_prev: normal, overlap_m }))
+        })
+        .collect();
+    for (slot, cp) in fresh {
+        let e = pc.push(list.pairs[slot as usize], Touch::New, cp);
+        pc.of_slot[slot as usize] = e;
+    }
     pc.new_slots = pc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
 }
 

@@ -4,8 +4,9 @@
 //! per-contact history type, and three functions — new-contact physics, bonding, and the force
 //! computation. [`ContactLawPlugin<L>`] then registers, for that law only:
 //! - `ContactHistory<L::History>` (a resource aligned slot for slot with the core's contact arrays),
-//! - [`remap_history::<L>`] in `BroadPhase` (history follows pairs across Verlet rebuilds),
-//! - [`remap_wall_history::<L>`] in `NarrowPhase` (history follows the rebuilt wall-contact list),
+//! - [`remap_history::<L>`] in `BroadPhase` (history follows pair entries across Verlet rebuilds),
+//! - [`align_history::<L>`] in `NarrowPhase` (history for appended pair entries, and following the
+//!   rebuilt wall-contact list),
 //! - [`crate::bonds::lifecycle::init_contacts_and_bonds::<L>`] in `Bonds` (new contacts get physics; bonds form),
 //! - [`apply_contact_law::<L>`] in `Forces`.
 //!
@@ -25,7 +26,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
-use crate::collision::{ContactGeom, ContactPoint, NeighborList, PairContacts, SlotForce, Touch, WallContacts, neighbor_list::NO_SLOT};
+use crate::collision::{ContactGeom, ContactPoint, PairContacts, SlotForce, Touch, WallContacts, neighbor_list::NO_SLOT};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
@@ -103,7 +104,7 @@ pub trait ContactLaw: Send + Sync + 'static {
 #[derive(Resource, Clone, Debug)]
 pub struct LawParams<L: ContactLaw>(pub L::Params);
 
-/// Per-contact history of law `L`, aligned with [`PairContacts`] and [`WallContacts`].
+/// Per-contact history of law `L`, aligned entry for entry with [`PairContacts`] and [`WallContacts`].
 #[derive(Resource, Debug, Clone)]
 pub struct ContactHistory<L: ContactLaw> {
     pub pair: Vec<L::History>,
@@ -121,13 +122,13 @@ impl<L: ContactLaw> Default for ContactHistory<L> {
 #[derive(Resource, Clone, Copy)]
 pub struct ActiveLaw {
     pub name: &'static str,
-    /// Serialise the history (postcard bytes); `keep` restricts the pair history to those slots.
+    /// Serialise the history (postcard bytes); `keep` restricts the pair history to those entries.
     pub save_history: fn(&World, Option<&[usize]>) -> Vec<u8>,
     /// Restore a history saved by `save_history` of the same law, which must hold (pair, wall) entries.
     pub load_history: fn(&mut World, &[u8], (usize, usize)) -> Result<(), String>,
     /// Number of bonded particle pairs.
     pub count_bonds: fn(&World) -> usize,
-    /// Per pair slot: a real contact that is bonded.
+    /// Per pair entry ([`PairContacts`]): a real contact that is bonded.
     pub bonded_slots: fn(&World) -> Vec<bool>,
     /// Heap bytes the history holds (allocated capacity), for the memory census.
     pub history_bytes: fn(&World) -> usize,
@@ -159,7 +160,10 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
         });
         sim.schedule.add_systems((
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
-            remap_wall_history::<L>.in_set(StepSystems::NarrowPhase).after(crate::collision::narrow_phase::detect_wall_contacts),
+            align_history::<L>
+                .in_set(StepSystems::NarrowPhase)
+                .after(crate::collision::narrow_phase::detect_wall_contacts)
+                .after(crate::collision::narrow_phase::detect_pair_contacts),
             crate::bonds::lifecycle::init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
             apply_contact_law::<L>.in_set(StepSystems::Forces),
         ));
@@ -257,15 +261,21 @@ impl LawRegistry {
 }
 
 /// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
-pub fn remap_history<L: ContactLaw>(list: Res<NeighborList>, mut hist: ResMut<ContactHistory<L>>) {
-    let Some(remap) = &list.remap else { return };
+pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<ContactHistory<L>>) {
+    let Some(remap) = &pc.remap else { return };
     let old = std::mem::take(&mut hist.pair);
-    hist.pair = remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
+    hist.pair = Vec::with_capacity(remap.capacity());
+    hist.pair.extend(remap.iter().map(|&o| old.get(o as usize).copied().unwrap_or_default()));
 }
 
-/// Keep law history aligned with the wall-contact list the detection rebuilt (set `NarrowPhase`).
-/// New contacts get the default history; the bond system initialises them.
-pub fn remap_wall_history<L: ContactLaw>(wc: Res<WallContacts>, mut hist: ResMut<ContactHistory<L>>) {
+/// Keep law history aligned with the contact lists the detection changed (set `NarrowPhase`): appended
+/// pair entries and new wall contacts get the default history, which the bond system initialises.
+pub fn align_history<L: ContactLaw>(pc: Res<PairContacts>, wc: Res<WallContacts>, mut hist: ResMut<ContactHistory<L>>) {
+    if pc.len() > hist.pair.capacity() {
+        let more = pc.pair.capacity() - hist.pair.len();
+        hist.pair.reserve_exact(more);
+    }
+    hist.pair.resize(pc.len(), L::History::default());
     let old = std::mem::take(&mut hist.wall);
     hist.wall = wc.remap.iter().map(|&o| if o == NO_SLOT { L::History::default() } else { old[o as usize] }).collect();
 }
@@ -345,7 +355,6 @@ pub fn apply_contact_law<L: ContactLaw>(
     walls: Res<Walls>,
     cache: Res<ParticleCache>,
     ctl: Res<StepControl>,
-    list: Res<NeighborList>,
     mut pc: ResMut<PairContacts>,
     mut wc: ResMut<WallContacts>,
     mut hist: ResMut<ContactHistory<L>>,
@@ -355,7 +364,7 @@ pub fn apply_contact_law<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let hist = &mut *hist;
     let pc = &mut *pc;
-    let worst_pair = (&list.pairs, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.out)
+    let worst_pair = (&pc.pair, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.out)
         .into_par_iter()
         .enumerate()
         .with_min_len(1024)
@@ -408,7 +417,7 @@ pub fn apply_contact_law<L: ContactLaw>(
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
     let worst = worse(worst_pair, worst_wall);
-    health.note_overlap(worst, &list.pairs, &wc.particle, &wc.wall, c);
+    health.note_overlap(worst, &pc.pair, &wc.particle, &wc.wall, c);
     if !worst.0.is_finite() && worst.0 != f64::NEG_INFINITY {
         health.fail("non-finite contact overlap (NaN)".to_string());
     }

@@ -11,7 +11,7 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::collision::{NeighborList, PairContacts, WallContacts};
+use crate::collision::{NO_ENTRY, NeighborList, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
@@ -89,9 +89,14 @@ pub fn integrate_leapfrog(
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
             let xp = pos[p];
-            // Slots without a contact hold zeros (see `PairContacts::out`), so no test is needed.
+            // Entries without a contact hold zeros (see `PairContacts::out`), so only slots without an
+            // entry are skipped.
             for &(e, other) in list.incident(p) {
-                let o = &pc.out[(e >> 1) as usize];
+                let entry = pc.of_slot[(e >> 1) as usize];
+                if entry == NO_ENTRY {
+                    continue;
+                }
+                let o = &pc.out[entry as usize];
                 if e & 1 == 0 {
                     f -= o.force2;
                     t += o.torque1;

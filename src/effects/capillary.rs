@@ -22,17 +22,16 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Effect, EffectKind, EffectParam, add_contact_effect};
-use crate::collision::{NeighborList, PairContacts, SlotForce, narrow_phase::remap_pair_contacts, neighbor_list::NO_SLOT};
-use crate::dynamics::StepControl;
+use crate::collision::{PairContacts, SlotForce};
 use crate::particles::ParticleCache;
 use crate::scene::Scene;
-use crate::schedule::StepSystems;
 use crate::sim::{Sim, SimPlugin};
 
 /// Rupture distance as a fraction of R*.
 pub const RUPTURE_RATIO: f64 = 0.05;
 
-/// Bridge state and strength.
+/// Bridge strength. Which pairs hold a bridge is core contact state ([`PairContacts::held`]), so it
+/// follows its pair through Verlet rebuilds and travels in snapshots and checkpoints.
 #[derive(Resource, Clone, Debug, PartialEq)]
 pub struct Capillary {
     /// Bond number Bo \[-\].
@@ -41,29 +40,11 @@ pub struct Capillary {
     pub force_mean_n: f64,
     /// Mean grain radius R̄ \[m\].
     pub mean_radius_m: f64,
-    /// Per Verlet slot: a bridge exists.
-    pub bridged: Vec<bool>,
-    /// Step of the last update, to detect a restored snapshot (the clock going back).
-    last_step: Option<u64>,
-    /// Bridged pairs of a resumed checkpoint, applied at the Verlet rebuild that follows the restore.
-    pub pending: Option<Vec<[u32; 2]>>,
 }
 
 impl Capillary {
     pub fn new(bond_number: f64, mean_radius_m: f64, mean_weight_n: f64) -> Self {
-        Self { bond_number, force_mean_n: bond_number * mean_weight_n, mean_radius_m, bridged: Vec::new(), last_step: None, pending: None }
-    }
-
-    /// The pairs that hold a bridge now, sorted (what a checkpoint saves: a bridge outlives its contact).
-    pub fn bridged_pairs(&self, list: &NeighborList) -> Vec<[u32; 2]> {
-        list.pairs.iter().zip(&self.bridged).filter(|(_, b)| **b).map(|(p, _)| *p).collect()
-    }
-
-    /// Restore the bridges of a checkpoint: they are put back on their pairs at the next Verlet rebuild
-    /// (a restored state always rebuilds on its first step), and the step clock restarts from there.
-    pub fn resume_with(&mut self, pairs: Vec<[u32; 2]>) {
-        self.pending = Some(pairs);
-        self.last_step = None;
+        Self { bond_number, force_mean_n: bond_number * mean_weight_n, mean_radius_m }
     }
 }
 
@@ -77,46 +58,23 @@ pub fn willett_force(f_max: f64, s: f64, r_eff: f64, volume_m3: f64) -> f64 {
     f_max / (1.0 + 1.05 * sh + 2.5 * sh * sh)
 }
 
-/// Keep the bridge flags aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
-pub fn remap_bridges(list: Res<NeighborList>, mut cap: ResMut<Capillary>) {
-    let Some(remap) = &list.remap else { return };
-    if let Some(pending) = cap.pending.take() {
-        // both lists are sorted by pair
-        cap.bridged = list.pairs.iter().map(|p| pending.binary_search(p).is_ok()).collect();
-        return;
-    }
-    let old = std::mem::take(&mut cap.bridged);
-    cap.bridged = remap.iter().map(|&o| o != NO_SLOT && old.get(o as usize).copied().unwrap_or(false)).collect();
-}
-
-/// Bridge forces (set `Effects`, mixing only): touching pairs get F_max on top of the law's force; bridged
-/// pairs apart by less than S_c get Willett's force in their (otherwise empty) slot; the rest hold zero.
-pub fn apply_capillary(
-    cache: Res<ParticleCache>,
-    list: Res<NeighborList>,
-    ctl: Res<StepControl>,
-    mut cap: ResMut<Capillary>,
-    mut pc: ResMut<PairContacts>,
-) {
-    let cap = &mut *cap;
-    if cap.last_step.is_some_and(|s| ctl.step <= s) || cap.bridged.len() != list.pairs.len() {
-        // a restored bed (or a list we did not see built): bridges start again from the contacts
-        cap.bridged = vec![false; list.pairs.len()];
-    }
-    cap.last_step = Some(ctl.step);
+/// Bridge forces (set `Effects`, mixing only): touching pairs get F_max on top of the law's force and
+/// hold a bridge; bridged pairs apart by less than S_c get Willett's force in their (otherwise empty)
+/// entry; a bridge apart by S_c or more ruptures and its entry is released.
+pub fn apply_capillary(cache: Res<ParticleCache>, cap: Res<Capillary>, mut pc: ResMut<PairContacts>) {
     let (c, f_mean, r_mean) = (&*cache, cap.force_mean_n, cap.mean_radius_m);
     let pc = &mut *pc;
-    (&list.pairs, &pc.touch, &pc.contact, &mut pc.out, &mut cap.bridged).into_par_iter().with_min_len(1024).for_each(
-        |(pair, touch, cp, out, bridged)| {
+    (&pc.pair, &pc.touch, &pc.contact, &mut pc.out, &mut pc.held).into_par_iter().with_min_len(1024).for_each(
+        |(pair, touch, cp, out, held)| {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
             let r_eff = 2.0 * c.radius[i] * c.radius[j] / (c.radius[i] + c.radius[j]);
             let f_max = f_mean * r_eff / r_mean;
             if touch.is_real() {
-                *bridged = true;
+                *held = true;
                 out.force2 -= cp.normal * f_max;
                 return;
             }
-            if !*bridged {
+            if !*held {
                 return;
             }
             let d = c.pos[j] - c.pos[i];
@@ -124,7 +82,7 @@ pub fn apply_capillary(
             let s = dist - c.radius[i] - c.radius[j];
             let s_c = RUPTURE_RATIO * r_eff;
             if s >= s_c {
-                *bridged = false;
+                *held = false;
                 *out = SlotForce::default();
                 return;
             }
@@ -141,7 +99,6 @@ pub struct CapillaryPlugin(pub Capillary);
 impl SimPlugin for CapillaryPlugin {
     fn build(&self, sim: &mut Sim) {
         sim.world.insert_resource(self.0.clone());
-        sim.schedule.add_systems(remap_bridges.in_set(StepSystems::BroadPhase).after(remap_pair_contacts));
         add_contact_effect(sim, "capillary_cohesion", apply_capillary);
     }
     fn name(&self) -> &str {

@@ -16,7 +16,7 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use super::{Effect, EffectKind, EffectParam, add_contact_effect};
-use crate::collision::{NeighborList, PairContacts, WallContacts};
+use crate::collision::{PairContacts, WallContacts};
 use crate::geometry::Walls;
 use crate::materials::Materials;
 use crate::particles::ParticleCache;
@@ -52,7 +52,6 @@ pub fn apply_restitution(
     r: Res<Restitution>,
     materials: Res<Materials>,
     cache: Res<ParticleCache>,
-    list: Res<NeighborList>,
     walls: Res<Walls>,
     mut pc: ResMut<PairContacts>,
     mut wc: ResMut<WallContacts>,
@@ -63,7 +62,7 @@ pub fn apply_restitution(
     let (c, m, xi) = (&*cache, &*materials, r.xi);
     let young = |k: u16| m.list[k as usize].young_modulus_pa;
     let pc = &mut *pc;
-    (&list.pairs, &pc.touch, &pc.contact, &mut pc.out).into_par_iter().with_min_len(1024).for_each(|(pair, touch, cp, out)| {
+    (&pc.pair, &pc.touch, &pc.contact, &mut pc.out).into_par_iter().with_min_len(1024).for_each(|(pair, touch, cp, out)| {
         if !touch.is_real() {
             return;
         }

@@ -16,7 +16,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Effect, EffectKind, EffectParam, add_contact_effect};
-use crate::collision::{NeighborList, PairContacts, WallContacts};
+use crate::collision::{PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::particles::ParticleCache;
@@ -49,7 +49,6 @@ pub fn cdt_torque(mu_r: f64, w_rel: DVec3, n: DVec3, fn_n: f64, r_eff: f64, i_re
 pub fn apply_rolling_resistance(
     rr: Res<RollingResistance>,
     cache: Res<ParticleCache>,
-    list: Res<NeighborList>,
     walls: Res<Walls>,
     ctl: Res<StepControl>,
     mut pc: ResMut<PairContacts>,
@@ -57,7 +56,7 @@ pub fn apply_rolling_resistance(
 ) {
     let (c, dt, mu) = (&*cache, ctl.dt_s, rr.mu_r);
     let pc = &mut *pc;
-    (&list.pairs, &pc.touch, &pc.contact, &mut pc.out).into_par_iter().with_min_len(1024).for_each(|(pair, touch, cp, out)| {
+    (&pc.pair, &pc.touch, &pc.contact, &mut pc.out).into_par_iter().with_min_len(1024).for_each(|(pair, touch, cp, out)| {
         if !touch.is_real() {
             return;
         }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
-use crate::collision::{NeighborList, PairContacts, WallContacts};
+use crate::collision::{PairContacts, WallContacts};
 use crate::contact_laws::ActiveLaw;
 use crate::geometry::{Shape, Walls};
 use crate::particles::ParticleCache;
@@ -86,12 +86,11 @@ fn data_array(s: &mut String, name: &str, components: usize, values: impl Iterat
 
 /// Bonds and contacts per particle from the contact arrays.
 fn counts(world: &World, n: usize) -> (Vec<u32>, Vec<u32>) {
-    let list = world.resource::<NeighborList>();
     let pc = world.resource::<PairContacts>();
     let wc = world.resource::<WallContacts>();
     let bonded = (world.resource::<ActiveLaw>().bonded_slots)(world);
     let (mut bonds, mut contacts) = (vec![0u32; n], vec![0u32; n]);
-    for (k, pair) in list.pairs.iter().enumerate() {
+    for (k, pair) in pc.pair.iter().enumerate() {
         if pc.touch.get(k).is_some_and(|t| t.is_real()) {
             for &p in pair {
                 contacts[p as usize] += 1;

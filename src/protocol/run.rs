@@ -310,8 +310,6 @@ pub struct MixProgress {
     pub power_log: PowerLog,
     /// Wall-clock time spent on this speed before the checkpoint \[s\].
     pub wall_time_s: f64,
-    /// Pairs holding a liquid bridge (`capillary_cohesion`), sorted; None without the effect.
-    pub bridged_pairs: Option<Vec<[u32; 2]>>,
 }
 
 /// How a mixing run starts: from the bonded bed, or from a checkpoint's state part-way through.
@@ -335,13 +333,6 @@ pub fn mix_from(
         MixStart::Resume { state, progress } => (state, Some(progress)),
     };
     state.restore(sim).map_err(RunError::Other)?;
-    if let Some(pairs) = resume.and_then(|p| p.bridged_pairs.clone()) {
-        let mut cap = sim
-            .world
-            .get_resource_mut::<crate::effects::capillary::Capillary>()
-            .ok_or_else(|| RunError::Other("the checkpoint holds liquid bridges but the scene has no capillary_cohesion".into()))?;
-        cap.resume_with(pairs);
-    }
     let mix = &scene.file.mixing;
     let dt = scene.dt_s();
     let omega = 2.0 * std::f64::consts::PI * rev_per_s;
@@ -413,10 +404,6 @@ pub fn mix_from(
                 done_steps: done,
                 power_log: sim.world.resource::<PowerLog>().clone(),
                 wall_time_s: wall_before + started.elapsed().as_secs_f64(),
-                bridged_pairs: sim
-                    .world
-                    .get_resource::<crate::effects::capillary::Capillary>()
-                    .map(|c| c.bridged_pairs(sim.world.resource::<crate::collision::NeighborList>())),
             };
             checkpoint(sim, &progress)?;
         }

@@ -36,9 +36,11 @@ pub struct Snapshot {
     pub key: u64,
     pub law: String,
     pub particles: Vec<ParticleState>,
-    /// Real particle contacts: pair, touch state, last normal (the next step's previous normal), in pair order.
+    /// Particle contacts, real or held by an effect (a liquid bridge), in pair order: pair, touch state,
+    /// held flag, last normal (the next step's previous normal).
     pub pairs: Vec<[u32; 2]>,
     pub pair_touch: Vec<u8>,
+    pub pair_held: Vec<bool>,
     pub pair_normal: Vec<DVec3>,
     /// Wall contacts, in list order (sorted by particle): particle, wall part, touch state, last normal.
     pub wall_particle: Vec<u32>,
@@ -69,12 +71,14 @@ impl Snapshot {
         particles.sort_by_key(|p| p.0);
         let law = *sim.world.resource::<ActiveLaw>();
         let angle = sim.world.query::<&Agitator>().iter(&sim.world).next().map(|a| a.angle_rad).unwrap_or(0.0);
-        // Compact the pair arrays to real contacts; the history is compacted the same way by the law.
-        let list = sim.world.resource::<NeighborList>();
+        // The live pair entries, sorted by pair (a restored list must be sorted for the rebuild's merge);
+        // the history is saved for the same entries in the same order by the law.
         let pc = sim.world.resource::<PairContacts>();
-        let keep: Vec<usize> = (0..list.pairs.len()).filter(|&k| pc.touch[k].is_real()).collect();
-        let pairs = keep.iter().map(|&k| list.pairs[k]).collect();
+        let mut keep: Vec<usize> = (0..pc.len()).filter(|&k| pc.touch[k].is_real() || pc.held[k]).collect();
+        keep.sort_unstable_by_key(|&k| pc.pair[k]);
+        let pairs = keep.iter().map(|&k| pc.pair[k]).collect();
         let pair_touch = keep.iter().map(|&k| pc.touch[k] as u8).collect();
+        let pair_held = keep.iter().map(|&k| pc.held[k]).collect();
         let pair_normal = keep.iter().map(|&k| pc.contact[k].normal).collect();
         let wc = sim.world.resource::<WallContacts>();
         let ctl = sim.world.resource::<StepControl>();
@@ -85,6 +89,7 @@ impl Snapshot {
             particles: particles.into_iter().map(|p| p.1).collect(),
             pairs,
             pair_touch,
+            pair_held,
             pair_normal,
             wall_particle: wc.particle.clone(),
             wall_ids: wc.wall.clone(),
@@ -115,6 +120,13 @@ impl Snapshot {
         if self.wall_particle.windows(2).any(|w| w[0] > w[1]) || self.wall_particle.last().is_some_and(|&p| p as usize >= n) {
             return Err(format!("snapshot's wall contacts are not sorted by particle 0..{n}"));
         }
+        let k = self.pairs.len();
+        if self.pair_touch.len() != k || self.pair_held.len() != k || self.pair_normal.len() != k {
+            return Err("snapshot's pair-contact arrays differ in length".to_string());
+        }
+        if self.pairs.windows(2).any(|w| w[0] >= w[1]) || self.pairs.iter().any(|p| p[0] >= p[1] || p[1] as usize >= n) {
+            return Err(format!("snapshot's pair contacts are not sorted distinct pairs i < j < {n}"));
+        }
         for (i, mut x, mut v, mut w, mut o) in q.iter_mut(&mut sim.world) {
             let s = &self.particles[i.0 as usize];
             x.0 = s.pos;
@@ -128,16 +140,16 @@ impl Snapshot {
             list.force_rebuild = true;
             list.remap = None;
         }
-        {
-            let mut pc = sim.world.resource_mut::<PairContacts>();
-            pc.touch = self.pair_touch.iter().map(|&b| touch_from(b)).collect();
-            pc.contact =
-                self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect();
-            let m = self.pairs.len();
-            // No stale forces: slots without a contact must hold zeros (PairContacts::out).
-            pc.out.clear();
-            pc.resize(m);
-        }
+        *sim.world.resource_mut::<PairContacts>() = PairContacts {
+            pair: self.pairs.clone(),
+            touch: self.pair_touch.iter().map(|&b| touch_from(b)).collect(),
+            held: self.pair_held.clone(),
+            contact: self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect(),
+            // No stale forces: the step recomputes every one.
+            out: vec![crate::collision::SlotForce::default(); k],
+            of_slot: (0..k as u32).collect(),
+            ..Default::default()
+        };
         {
             let mut start = vec![0u32; n + 1];
             for &p in &self.wall_particle {

@@ -87,13 +87,9 @@ pub fn assert_vec_close(what: &str, got: DVec3, want: DVec3, rel: f64, abs: f64)
 
 /// State of the real contact between particles i < j, if any: (geometry, force on j, history).
 pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::collision::ContactPoint, DVec3, L::History)> {
-    let list = sim.world.resource::<grist::collision::NeighborList>();
     let pc = sim.world.resource::<grist::collision::PairContacts>();
     let hist = sim.world.resource::<grist::contact_laws::ContactHistory<L>>();
-    let slot = list.pairs.iter().position(|p| *p == [i, j])?;
-    if !pc.touch[slot].is_real() {
-        return None;
-    }
+    let slot = pc.find(i, j)?;
     Some((pc.contact[slot], pc.out[slot].force2, hist.pair[slot]))
 }
 
