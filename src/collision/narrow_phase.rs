@@ -21,38 +21,34 @@ use crate::particles::ParticleCache;
 pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>, mut health: ResMut<Health>) {
     pc.remap = None;
     let Some(remap) = &list.remap else { return };
-    let old = std::mem::take(&mut *pc);
-    let live = |e: usize| old.touch[e].is_real() || old.held[e];
-    // Room for the contacts that appear before the next rebuild, so the arrays are not doubled then.
-    let room = old.len() + old.len() / 8 + 64;
-    let mut next = PairContacts {
-        lost: old.lost,
-        of_slot: vec![NO_ENTRY; remap.len()],
-        pair: Vec::with_capacity(room),
-        touch: Vec::with_capacity(room),
-        held: Vec::with_capacity(room),
-        contact: Vec::with_capacity(room),
-        out: Vec::with_capacity(room),
-        ..Default::default()
-    };
-    let mut entry_remap = Vec::with_capacity(room);
+    let pc = &mut *pc;
+    // 1. where each surviving entry goes: new slot order, so the entries are sorted by pair again
+    let mut of_slot = vec![NO_ENTRY; remap.len()];
+    let room = pc.len() + pc.len() / 8 + 64; // for the contacts that appear before the next rebuild
+    let mut from: Vec<u32> = Vec::with_capacity(room);
     for (slot, &o) in remap.iter().enumerate() {
-        let Some(&e) = (o != NO_SLOT).then(|| old.of_slot.get(o as usize)).flatten() else { continue };
-        let e = e as usize;
-        if e == NO_ENTRY as usize || !live(e) {
-            continue;
+        let Some(&e) = (o != NO_SLOT).then(|| pc.of_slot.get(o as usize)).flatten() else { continue };
+        if e != NO_ENTRY && (pc.touch[e as usize].is_real() || pc.held[e as usize]) {
+            of_slot[slot] = from.len() as u32;
+            from.push(e);
         }
-        next.of_slot[slot] = next.len() as u32;
-        next.pair.push(old.pair[e]);
-        next.touch.push(old.touch[e]);
-        next.held.push(old.held[e]);
-        next.contact.push(old.contact[e]);
-        next.out.push(old.out[e]);
-        entry_remap.push(e as u32);
     }
-    let old_real = old.count_real();
-    let new_real = next.count_real();
-    next.lost += (old_real - new_real) as u64;
+    let old_real = pc.count_real();
+    // 2. move the arrays one at a time (a large run's peak memory is the steady state plus the
+    // largest one of them, not plus all)
+    fn gather<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
+        let mut next = Vec::with_capacity(room);
+        next.extend(from.iter().map(|&e| v[e as usize]));
+        *v = next;
+    }
+    gather(&mut pc.pair, &from, room);
+    gather(&mut pc.touch, &from, room);
+    gather(&mut pc.held, &from, room);
+    gather(&mut pc.contact, &from, room);
+    gather(&mut pc.out, &from, room);
+    pc.of_slot = of_slot;
+    let new_real = pc.count_real();
+    pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {
         // Cannot happen while the skin exceeds every real contact's gap; if it does, the run is wrong.
         health.fail(format!(
@@ -61,8 +57,7 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
             list.skin_m
         ));
     }
-    next.remap = Some(entry_remap);
-    *pc = next;
+    pc.remap = Some(from);
 }
 
 /// Particle–particle detection and geometry (set `NarrowPhase`): update every entry (an ended or held

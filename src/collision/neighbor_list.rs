@@ -18,7 +18,7 @@ use crate::particles::ParticleCache;
 /// Marker for "no old slot" in [`NeighborList::remap`].
 pub const NO_SLOT: u32 = u32::MAX;
 
-/// Candidate pairs and the per-particle incidence lists used to reduce pair forces in a fixed order.
+/// Candidate pairs and the per-particle index used to reduce pair forces in a fixed order.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct NeighborList {
     /// Candidate pairs, sorted lexicographically, i < j.
@@ -27,10 +27,12 @@ pub struct NeighborList {
     pub skin_m: f64,
     /// Particle positions at the last build.
     pub pos_at_build: Vec<DVec3>,
-    /// Incidence lists: the slots of particle p are `incidence[start[p]..start[p+1]]`, ascending;
-    /// each entry is (`slot << 1 | side`, partner), side 0 when p is body 1 of the pair and 1 when it is body 2.
-    pub incidence_start: Vec<u32>,
-    pub incidence: Vec<(u32, u32)>,
+    /// The slots where p is body 1 are `first_start[p]..first_start[p+1]` (the pairs are sorted by i).
+    pub first_start: Vec<u32>,
+    /// The slots where p is body 2 are `second[second_start[p]..second_start[p+1]]`, ascending.
+    /// Together: p's slots ordered by partner, those below p then those above.
+    pub second_start: Vec<u32>,
+    pub second: Vec<u32>,
     /// Set on the step of a rebuild: new slot → old slot of the same pair, or [`NO_SLOT`].
     pub remap: Option<Vec<u32>>,
     /// Number of builds so far.
@@ -71,31 +73,39 @@ impl NeighborList {
     }
 
     fn build_incidence(&mut self, n: usize) {
-        let mut count = vec![0u32; n + 1];
+        let mut first = vec![0u32; n + 1];
+        let mut second = vec![0u32; n + 1];
         for p in &self.pairs {
-            count[p[0] as usize + 1] += 1;
-            count[p[1] as usize + 1] += 1;
+            first[p[0] as usize + 1] += 1;
+            second[p[1] as usize + 1] += 1;
         }
         for k in 1..=n {
-            count[k] += count[k - 1];
+            first[k] += first[k - 1];
+            second[k] += second[k - 1];
         }
-        let mut fill = count.clone();
-        self.incidence.clear();
-        self.incidence.resize(2 * self.pairs.len(), (0, 0));
+        let mut fill = second.clone();
+        self.second.clear();
+        self.second.resize(self.pairs.len(), 0);
+        // ascending slots, so each particle's list is ascending
         for (slot, p) in self.pairs.iter().enumerate() {
-            for side in 0..2 {
-                let q = p[side] as usize;
-                self.incidence[fill[q] as usize] = ((slot as u32) << 1 | side as u32, p[1 - side]);
-                fill[q] += 1;
-            }
+            let q = p[1] as usize;
+            self.second[fill[q] as usize] = slot as u32;
+            fill[q] += 1;
         }
-        self.incidence_start = count;
+        self.first_start = first;
+        self.second_start = second;
     }
 
-    /// Slots and sides of particle `p`.
+    /// Slots where `p` is body 1 (partner `pairs[slot][1]` > p), ascending.
     #[inline]
-    pub fn incident(&self, p: usize) -> &[(u32, u32)] {
-        &self.incidence[self.incidence_start[p] as usize..self.incidence_start[p + 1] as usize]
+    pub fn as_first(&self, p: usize) -> std::ops::Range<usize> {
+        self.first_start[p] as usize..self.first_start[p + 1] as usize
+    }
+
+    /// Slots where `p` is body 2 (partner `pairs[slot][0]` < p), ascending.
+    #[inline]
+    pub fn as_second(&self, p: usize) -> &[u32] {
+        &self.second[self.second_start[p] as usize..self.second_start[p + 1] as usize]
     }
 }
 

@@ -263,9 +263,9 @@ impl LawRegistry {
 /// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
 pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<ContactHistory<L>>) {
     let Some(remap) = &pc.remap else { return };
-    let old = std::mem::take(&mut hist.pair);
-    hist.pair = Vec::with_capacity(remap.capacity());
-    hist.pair.extend(remap.iter().map(|&o| old.get(o as usize).copied().unwrap_or_default()));
+    let mut next = Vec::with_capacity(remap.capacity());
+    next.extend(remap.iter().map(|&o| hist.pair.get(o as usize).copied().unwrap_or_default()));
+    hist.pair = next;
 }
 
 /// Keep law history aligned with the contact lists the detection changed (set `NarrowPhase`): appended

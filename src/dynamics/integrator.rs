@@ -78,44 +78,48 @@ pub fn integrate_leapfrog(
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
     let c = &mut *cache;
     let (list, pc, wc) = (&*list, &*pc, &*wc);
-    // Positions are read for lever arms while they are updated, so integrate into the scratch array.
-    c.pos_next.resize(c.pos.len(), DVec3::ZERO);
+    // 1. Reduction: positions are read for lever arms, so every particle is summed before any moves.
     let pos = &c.pos;
-    let bad = (&mut c.pos_next, &mut c.vel, &mut c.ang_vel, &mut c.ori, &mut c.force, &mut c.torque, &c.mass, &c.inertia, &c.kinematic)
+    (&mut c.force, &mut c.torque).into_par_iter().enumerate().with_min_len(256).for_each(|(p, (f_out, t_out))| {
+        let mut f = DVec3::ZERO;
+        let mut t = DVec3::ZERO;
+        let xp = pos[p];
+        // Entries without a contact hold zeros (see `PairContacts::out`), so only slots without an
+        // entry are skipped. Partners in ascending order: those below p (p is body 2), then above.
+        for &slot in list.as_second(p) {
+            let entry = pc.of_slot[slot as usize];
+            if entry != NO_ENTRY {
+                let o = &pc.out[entry as usize];
+                let other = list.pairs[slot as usize][0] as usize;
+                // t2 = (x1 − x2) × f2 − t1
+                f += o.force2;
+                t += (pos[other] - xp).cross(o.force2) - o.torque1;
+            }
+        }
+        for slot in list.as_first(p) {
+            let entry = pc.of_slot[slot];
+            if entry != NO_ENTRY {
+                let o = &pc.out[entry as usize];
+                f -= o.force2;
+                t += o.torque1;
+            }
+        }
+        for k in wc.of(p) {
+            if wc.touch[k].is_real() {
+                let fk = wc.force[k];
+                f += fk;
+                t += (wc.point[k] - xp).cross(fk) + wc.moment[k];
+            }
+        }
+        *f_out = f;
+        *t_out = t;
+    });
+    // 2. Leapfrog, in place.
+    let bad = (&mut c.pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &c.force, &c.torque, &c.mass, &c.inertia, &c.kinematic)
         .into_par_iter()
         .enumerate()
         .with_min_len(256)
-        .filter_map(|(p, (x, v, w, q, f_out, t_out, &m, &inertia, &kinematic))| {
-            let mut f = DVec3::ZERO;
-            let mut t = DVec3::ZERO;
-            let xp = pos[p];
-            // Entries without a contact hold zeros (see `PairContacts::out`), so only slots without an
-            // entry are skipped.
-            for &(e, other) in list.incident(p) {
-                let entry = pc.of_slot[(e >> 1) as usize];
-                if entry == NO_ENTRY {
-                    continue;
-                }
-                let o = &pc.out[entry as usize];
-                if e & 1 == 0 {
-                    f -= o.force2;
-                    t += o.torque1;
-                } else {
-                    // t2 = (x1 − x2) × f2 − t1
-                    f += o.force2;
-                    t += (pos[other as usize] - xp).cross(o.force2) - o.torque1;
-                }
-            }
-            for k in wc.of(p) {
-                if wc.touch[k].is_real() {
-                    let fk = wc.force[k];
-                    f += fk;
-                    t += (wc.point[k] - xp).cross(fk) + wc.moment[k];
-                }
-            }
-            *x = xp;
-            *f_out = f;
-            *t_out = t;
+        .filter_map(|(p, (x, v, w, q, &f, &t, &m, &inertia, &kinematic))| {
             if !kinematic {
                 let a = cundall_damp(f / m + g, *v, dt, lambda);
                 *v += a * dt;
@@ -130,7 +134,6 @@ pub fn integrate_leapfrog(
             if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
         })
         .min();
-    std::mem::swap(&mut c.pos, &mut c.pos_next);
     if let Some(p) = bad {
         health.fail(format!(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",

@@ -13,7 +13,6 @@ use super::components::*;
 /// Dense particle arrays, all of length `len()`, indexed by [`ParticleIndex`].
 #[derive(Resource, Default, Debug, Clone)]
 pub struct ParticleCache {
-    pub entity: Vec<Entity>,
     /// \[m\]
     pub pos: Vec<DVec3>,
     /// \[m/s\], half-step.
@@ -34,8 +33,6 @@ pub struct ParticleCache {
     pub force: Vec<DVec3>,
     /// Reduced contact torque of this step \[N·m\].
     pub torque: Vec<DVec3>,
-    /// Scratch for the integrator's new positions (swapped with `pos`; kept to avoid an allocation per step).
-    pub pos_next: Vec<DVec3>,
 }
 
 impl ParticleCache {
@@ -51,7 +48,6 @@ impl ParticleCache {
 
     /// Resize every array to `n` particles.
     pub fn resize(&mut self, n: usize) {
-        self.entity.resize(n, Entity::PLACEHOLDER);
         self.pos.resize(n, DVec3::ZERO);
         self.vel.resize(n, DVec3::ZERO);
         self.ang_vel.resize(n, DVec3::ZERO);
@@ -70,7 +66,7 @@ impl ParticleCache {
 pub type GatherQuery<'a> = (&'a ParticleIndex, &'a Position, &'a Velocity, &'a AngularVelocity, &'a Orientation);
 
 /// The constant properties, re-read only when one of them changed or particles were added.
-pub type PropertyQuery<'a> = (Entity, &'a ParticleIndex, &'a Radius, &'a Mass, &'a Inertia, &'a MaterialId, Has<Kinematic>);
+pub type PropertyQuery<'a> = (&'a ParticleIndex, &'a Radius, &'a Mass, &'a Inertia, &'a MaterialId, Has<Kinematic>);
 
 /// Filter: a particle whose properties changed since the last gather (true for new particles).
 pub type PropertyChanged = Or<(Changed<Radius>, Changed<Mass>, Changed<Inertia>, Changed<MaterialId>, Changed<ParticleIndex>)>;
@@ -92,9 +88,8 @@ pub fn gather_particles(
     }
     let c = &mut *cache;
     let write = |c: &mut ParticleCache,
-                 (e, idx, r, m, i, mat, kin): (Entity, &ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
+                 (idx, r, m, i, mat, kin): (&ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
         let k = idx.0 as usize;
-        c.entity[k] = e;
         c.radius[k] = r.0;
         c.mass[k] = m.0;
         c.inertia[k] = i.0;

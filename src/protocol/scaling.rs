@@ -77,8 +77,7 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
     vec![
         (
             "particle arrays",
-            bytes(&c.entity)
-                + bytes(&c.pos)
+            bytes(&c.pos)
                 + bytes(&c.vel)
                 + bytes(&c.ang_vel)
                 + bytes(&c.ori)
@@ -88,15 +87,15 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
                 + bytes(&c.material)
                 + bytes(&c.kinematic)
                 + bytes(&c.force)
-                + bytes(&c.torque)
-                + bytes(&c.pos_next),
+                + bytes(&c.torque),
         ),
         (
             "Verlet list",
             bytes(&l.pairs)
                 + bytes(&l.pos_at_build)
-                + bytes(&l.incidence_start)
-                + bytes(&l.incidence)
+                + bytes(&l.first_start)
+                + bytes(&l.second_start)
+                + bytes(&l.second)
                 + l.remap.as_ref().map_or(0, bytes)
                 + bytes(&l.static_near),
         ),
