@@ -8,7 +8,6 @@ use grist::contact_laws::coh_frict::CohFrict;
 use grist::contact_laws::linear_dashpot::{LinearDashpot, LinearDashpotParams};
 use grist::core::ParticleInit;
 use grist::dynamics::Phase;
-use grist::particles::{ParticleIndex, Torque};
 
 const R: f64 = 0.005;
 
@@ -28,8 +27,7 @@ fn bonded_pair(mut grain: grist::materials::Material) -> grist::Sim {
 }
 
 fn torque_on(sim: &mut grist::Sim, index: u32) -> DVec3 {
-    let mut q = sim.world.query::<(&ParticleIndex, &Torque)>();
-    q.iter(&sim.world).find(|(i, _)| i.0 == index).map(|(_, t)| t.0).unwrap()
+    sim.world.resource::<grist::particles::ParticleCache>().torque[index as usize]
 }
 
 /// Yade c5 (PHYSICS.md §8): momentRotationLaw, αr = αtw = 2 → kr = ktw = 1.5 N·m/rad, η = 0.05 → cap

@@ -102,8 +102,8 @@ impl PairContacts {
     /// Append an entry for `pair` (no force yet) and return its index.
     pub fn push(&mut self, pair: [u32; 2], touch: Touch, contact: ContactPoint) -> u32 {
         if self.pair.len() == self.pair.capacity() {
-            // grow by an eighth, not Vec's doubling: these arrays are most of a large run's memory
-            let more = self.pair.len() / 8 + 64;
+            // grow by a sixteenth, not Vec's doubling: these arrays are most of a large run's memory
+            let more = self.pair.len() / 16 + 64;
             self.pair.reserve_exact(more);
             self.touch.reserve_exact(more);
             self.held.reserve_exact(more);

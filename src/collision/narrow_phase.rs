@@ -24,7 +24,7 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
     let pc = &mut *pc;
     // 1. where each surviving entry goes: new slot order, so the entries are sorted by pair again
     let mut of_slot = vec![NO_ENTRY; remap.len()];
-    let room = pc.len() + pc.len() / 8 + 64; // for the contacts that appear before the next rebuild
+    let room = pc.len() + pc.len() / 16 + 64; // for the contacts that appear before the next rebuild
     let mut from: Vec<u32> = Vec::with_capacity(room);
     for (slot, &o) in remap.iter().enumerate() {
         let Some(&e) = (o != NO_SLOT).then(|| pc.of_slot.get(o as usize)).flatten() else { continue };

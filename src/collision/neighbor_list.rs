@@ -155,12 +155,15 @@ impl CellGrid {
         for k in 1..=ncell {
             cell_start[k] += cell_start[k - 1];
         }
-        let mut fill = cell_start.clone();
+        // Fill with cell_start[c] as the cursor of cell c (no second array of the grid's size), which
+        // leaves cell_start[c] at the old cell_start[c + 1]: shift it back by one cell.
         let mut items = vec![0u32; pos.len()];
         for (i, &c) in cell_of.iter().enumerate() {
-            items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+            items[cell_start[c as usize] as usize] = i as u32;
+            cell_start[c as usize] += 1;
         }
+        cell_start.copy_within(0..ncell, 1);
+        cell_start[0] = 0;
         Self { origin: lo, inv_cell, dims, cell_start, items }
     }
 
@@ -181,7 +184,7 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
     let chunks: Vec<Vec<[u32; 2]>> = (0..pos.len().div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
-            let mut out = Vec::with_capacity(CHUNK * 8);
+            let mut out = Vec::with_capacity(CHUNK * 4);
             let mut neigh: Vec<u32> = Vec::with_capacity(32);
             for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
                 let xi = pos[i];

@@ -4,6 +4,9 @@
 //! of every step (indexed by [`ParticleIndex`]); the integrator writes the new state here and
 //! [`scatter_particles`] writes it back to the components at the end of the step, so no second copy
 //! survives a step.
+//!
+//! The reduced contact force and torque of a step are not state (the next step recomputes them); they
+//! live here only, not in components, and are what outputs and tests read (Yade's `O.forces`).
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
@@ -29,9 +32,9 @@ pub struct ParticleCache {
     pub material: Vec<u16>,
     /// Prescribed-velocity particles (see [`Kinematic`]).
     pub kinematic: Vec<bool>,
-    /// Reduced contact force of this step \[N\].
+    /// Reduced contact force of the last step \[N\] (gravity excluded, as in Yade's `O.forces`).
     pub force: Vec<DVec3>,
-    /// Reduced contact torque of this step \[N·m\].
+    /// Reduced contact torque of the last step \[N·m\].
     pub torque: Vec<DVec3>,
 }
 
@@ -112,18 +115,15 @@ pub fn gather_particles(
 }
 
 /// The components [`scatter_particles`] writes.
-pub type ScatterQuery<'a> =
-    (&'a ParticleIndex, &'a mut Position, &'a mut Velocity, &'a mut AngularVelocity, &'a mut Orientation, &'a mut Force, &'a mut Torque);
+pub type ScatterQuery<'a> = (&'a ParticleIndex, &'a mut Position, &'a mut Velocity, &'a mut AngularVelocity, &'a mut Orientation);
 
 /// Write the integrated state back to the components (set `Scatter`).
 pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {
-    for (idx, mut x, mut v, mut w, mut o, mut f, mut t) in &mut q {
+    for (idx, mut x, mut v, mut w, mut o) in &mut q {
         let k = idx.0 as usize;
         x.0 = cache.pos[k];
         v.0 = cache.vel[k];
         w.0 = cache.ang_vel[k];
         o.0 = cache.ori[k];
-        f.0 = cache.force[k];
-        t.0 = cache.torque[k];
     }
 }

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// Marks a spherical particle. Requires the whole state, so a bare `Particle` spawn is complete.
 #[derive(Component, Clone, Copy, Debug, Default)]
-#[require(ParticleIndex, Position, Velocity, AngularVelocity, Orientation, Force, Torque, MaterialId)]
+#[require(ParticleIndex, Position, Velocity, AngularVelocity, Orientation, MaterialId)]
 pub struct Particle;
 
 /// Dense index of the particle in [`crate::particles::ParticleCache`] (0..n, assigned at spawn).
@@ -50,14 +50,6 @@ pub struct Inertia(pub f64);
 /// Index into [`crate::materials::Materials`].
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MaterialId(pub u16);
-
-/// Total contact force of the last step \[N\] (gravity excluded, as in Yade's `O.forces`).
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
-pub struct Force(pub DVec3);
-
-/// Total contact torque of the last step \[N·m\].
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
-pub struct Torque(pub DVec3);
 
 /// A particle whose velocity is prescribed (Yade's `fixed=True`): forces are recorded but do not
 /// change its velocity; it still moves by x += v·dt and turns by ω·dt.
