@@ -200,7 +200,8 @@ impl Sim {
                 face_normal: DVec3::ZERO,
             });
         }
-        walls.rebuild_bins(r_max.max(1e-6) * 1.01);
+        // Verlet builds look for the agitator parts within r + skin of each particle.
+        walls.rebuild_bins((r_max + skin).max(1e-6) * 1.01);
         if walls.always.len() > 8 {
             return Err(format!("{} static wall parts; at most 8 are supported", walls.always.len()));
         }

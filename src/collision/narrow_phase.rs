@@ -149,7 +149,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
                 let rho = (x.y * x.y + x.z * x.z).sqrt();
                 let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
                 let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
-                for &id in statics.chain(walls.parts_near_x(x.x).iter()) {
+                for &id in statics.chain(list.agitator_near(p).iter()) {
                     let w = &walls.list[id as usize];
                     if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
                         continue;

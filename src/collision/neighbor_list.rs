@@ -42,6 +42,13 @@ pub struct NeighborList {
     /// Per particle, bit k set when static wall part `Walls::always[k]` was within r + skin at the last
     /// build: the only static parts the particle can touch before the next build.
     pub static_near: Vec<u8>,
+    /// Agitator parts within r + skin of particle p at the last build are
+    /// `agitator_near[agitator_near_start[p]..agitator_near_start[p+1]]`: the only ones it can touch
+    /// before the next build, which comes before any part point has moved skin/2 ([`Self::needs_rebuild`]).
+    pub agitator_near_start: Vec<u32>,
+    pub agitator_near: Vec<u16>,
+    /// The agitator's angle at the last build \[rad\].
+    pub angle_at_build_rad: f64,
 }
 
 impl NeighborList {
@@ -50,9 +57,13 @@ impl NeighborList {
         Self { skin_m, force_rebuild: true, ..Default::default() }
     }
 
-    /// True when some particle moved more than skin/2 since the last build.
-    pub fn needs_rebuild(&self, pos: &[DVec3]) -> bool {
+    /// True when some particle moved more than skin/2 since the last build, or the agitator turned so far
+    /// that a point of one of its parts may have (|Δθ| · the parts' largest distance from the axis).
+    pub fn needs_rebuild(&self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
         if self.force_rebuild || self.pos_at_build.len() != pos.len() {
+            return true;
+        }
+        if (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m > 0.5 * self.skin_m {
             return true;
         }
         let limit2 = (0.5 * self.skin_m).powi(2);
@@ -100,6 +111,61 @@ impl NeighborList {
     #[inline]
     pub fn as_first(&self, p: usize) -> std::ops::Range<usize> {
         self.first_start[p] as usize..self.first_start[p + 1] as usize
+    }
+
+    /// Agitator parts particle `p` may touch before the next build.
+    #[inline]
+    pub fn agitator_near(&self, p: usize) -> &[u16] {
+        match (self.agitator_near_start.get(p), self.agitator_near_start.get(p + 1)) {
+            (Some(&a), Some(&b)) => &self.agitator_near[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+
+    /// List, per particle, the agitator parts within r + skin (most particles have none), in the axial
+    /// bins' order, and remember the agitator angle of this build.
+    fn find_agitator_parts(&mut self, pos: &[DVec3], radius: &[f64], walls: &crate::geometry::Walls) {
+        const CHUNK: usize = 512;
+        let skin = self.skin_m;
+        // per chunk: for each particle, its count and then its parts
+        let near: Vec<Vec<u16>> = (0..pos.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|chunk| {
+                let mut out = Vec::new();
+                for p in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
+                    let (x, reach) = (pos[p], radius[p] + skin);
+                    let rho = (x.y * x.y + x.z * x.z).sqrt();
+                    let head = out.len();
+                    out.push(0);
+                    for &id in walls.parts_near_x(x.x) {
+                        let w = &walls.list[id as usize];
+                        let far = rho - reach > w.rho_max_m
+                            || x.x + reach < w.x_range_m[0]
+                            || x.x - reach > w.x_range_m[1]
+                            || w.gap_lower_bound(x, rho) >= reach
+                            || w.shape.nearest(x).gap_m >= reach;
+                        if !far {
+                            out.push(id);
+                        }
+                    }
+                    out[head] = (out.len() - head - 1) as u16;
+                }
+                out
+            })
+            .collect();
+        self.agitator_near.clear();
+        self.agitator_near_start.clear();
+        self.agitator_near_start.push(0);
+        for chunk in near {
+            let mut k = 0;
+            while k < chunk.len() {
+                let count = chunk[k] as usize;
+                self.agitator_near.extend_from_slice(&chunk[k + 1..k + 1 + count]);
+                self.agitator_near_start.push(self.agitator_near.len() as u32);
+                k += 1 + count;
+            }
+        }
+        self.angle_at_build_rad = walls.agitator_angle_rad;
     }
 
     /// Slots where `p` is body 2 (partner `pairs[slot][0]` < p), ascending.
@@ -241,7 +307,7 @@ fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
 /// static walls; clear last step's remap.
 pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleCache>, walls: Res<crate::geometry::Walls>) {
     list.remap = None;
-    if list.needs_rebuild(&cache.pos) {
+    if list.needs_rebuild(&cache.pos, &walls) {
         list.rebuild(&cache.pos, &cache.radius);
         let skin = list.skin_m;
         let (pos, radius) = (&cache.pos, &cache.radius);
@@ -256,6 +322,7 @@ pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleC
                 })
             })
             .collect();
+        list.find_agitator_parts(pos, radius, &walls);
     }
 }
 

@@ -19,12 +19,14 @@ pub fn place_walls(
     parts: Query<(&WallPart, &BodyShape, &MaterialId, Option<&ChildOf>)>,
     agitators: Query<&Agitator>,
 ) {
+    let mut angle = 0.0;
     for (part, shape, mat, parent) in &parts {
         let entry = &mut walls.list[part.id as usize];
         entry.material = mat.0;
         match parent.and_then(|p| agitators.get(p.parent()).ok()) {
             Some(a) => {
                 entry.shape = shape.0.rotated_about_x(a.angle_rad);
+                angle = a.angle_rad;
                 entry.omega_rad_per_s = a.omega_rad_per_s;
             }
             None => {
@@ -36,6 +38,7 @@ pub fn place_walls(
             entry.face_normal = e1.cross(e2);
         }
     }
+    walls.agitator_angle_rad = angle;
 }
 
 /// Advance the agitator angle by ω·dt (set `Integrate`).

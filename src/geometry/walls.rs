@@ -104,6 +104,11 @@ pub struct Walls {
     pub bins: Vec<Vec<u16>>,
     pub bin_x0_m: f64,
     pub bin_width_m: f64,
+    /// The agitator's angle this step \[rad\] (0 without one), set by the kinematics system.
+    pub agitator_angle_rad: f64,
+    /// Largest distance of an agitator part from the axis \[m\] (0 without one): a turn by Δθ moves no
+    /// point of a part by more than this times Δθ.
+    pub agitator_reach_m: f64,
 }
 
 impl Walls {
@@ -123,6 +128,7 @@ impl Walls {
     /// Rebuild the axial bins for agitator parts; `reach_m` is the largest particle radius plus margin.
     pub fn rebuild_bins(&mut self, reach_m: f64) {
         self.always.clear();
+        self.agitator_reach_m = self.list.iter().filter(|w| w.rho_max_m.is_finite()).map(|w| w.rho_max_m).fold(0.0, f64::max);
         let mut xmin = f64::INFINITY;
         let mut xmax = f64::NEG_INFINITY;
         for (k, w) in self.list.iter().enumerate() {
