@@ -45,3 +45,50 @@ fn verlet_agitator_lists_miss_no_blade_contact() {
     assert!(builds >= 600 / 40, "only {builds} Verlet builds in 600 steps");
     eprintln!("{checked} blade overlaps checked over 600 steps, {builds} Verlet builds");
 }
+
+/// A grain that does not move never triggers a rebuild by itself: the build after the agitator has turned
+/// skin/2 at its largest radius is what lets the blade find it. Here a fixed grain sits in a blade's path,
+/// a quarter turn ahead of it; the blade must touch it when it gets there (without the turn criterion it
+/// passes through unseen).
+#[test]
+fn a_blade_finds_a_grain_that_never_moves() {
+    use grist::core::ParticleInit;
+    use grist::geometry::{Shape, WallKind};
+    let scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
+    let mut sim = grist::protocol::build::build_empty(&scene, &LawRegistry::default()).unwrap();
+    sim.prepare().unwrap();
+    sim.step().unwrap(); // places the parts at angle 0
+    let turn = std::f64::consts::FRAC_PI_2;
+    let (blade, target) = {
+        let walls = sim.world.resource::<Walls>();
+        let (id, w) = walls.list.iter().enumerate().find(|(_, w)| w.kind == WallKind::Blade).expect("the slice has blades");
+        let Shape::Plate { center, .. } = w.shape else { panic!("a blade is a plate") };
+        // the blade's centre, turned a quarter turn the way the agitator turns (ω > 0 about +x)
+        (id, glam::DQuat::from_rotation_x(turn) * center)
+    };
+    let mat = scene.material_id(&scene.file.particles.material);
+    let r = 0.25 * (scene.file.particles.diameter_min_m + scene.file.particles.diameter_max_m);
+    let mut p = ParticleInit::at(target, r, mat);
+    p.kinematic = true;
+    // a fresh simulation with the grain in it (spawning after prepare is not supported)
+    let mut sim = grist::protocol::build::build_empty(&scene, &LawRegistry::default()).unwrap();
+    sim.spawn_particle(p);
+    sim.prepare().unwrap();
+    let omega = 2.0 * std::f64::consts::PI * 1.0;
+    sim.world.insert_resource(Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: false });
+    let dt = scene.dt_s();
+    let steps = ((turn + 0.3) / (omega * dt)) as usize;
+    let mut touched_at = None;
+    for k in 0..steps {
+        sim.step().unwrap();
+        let wc = sim.world.resource::<WallContacts>();
+        if wc.of(0).any(|e| wc.wall[e] as usize == blade && wc.touch[e].is_real()) {
+            touched_at = Some(k);
+            break;
+        }
+    }
+    let k = touched_at.expect("the blade passed through the grain without a contact");
+    let angle = k as f64 * omega * dt;
+    // it touches when the blade's face reaches the grain: a little before the quarter turn
+    assert!((turn - 0.3..=turn + 0.01).contains(&angle), "first contact at {angle:.3} rad, expected just before {turn:.3}");
+}
