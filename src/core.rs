@@ -66,6 +66,8 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(AgitatorTorque::default());
         w.insert_resource(PowerLog::default());
         w.insert_resource(BedDiagnostics::default());
+        w.insert_resource(crate::measurement::profile::StepProfile::default());
+        crate::measurement::profile::add_markers(&mut sim.schedule);
         sim.schedule.add_systems((
             apply_phase.in_set(StepSystems::Phase),
             gather_particles.in_set(StepSystems::Gather),

@@ -26,7 +26,8 @@ fn verlet_agitator_lists_miss_no_blade_contact() {
     for _ in 0..600 {
         let before: Vec<glam::DVec3> = sim.world.resource::<ParticleCache>().pos.clone();
         sim.step().unwrap();
-        let (walls, wc, cache) = (sim.world.resource::<Walls>(), sim.world.resource::<WallContacts>(), sim.world.resource::<ParticleCache>());
+        let (walls, wc, cache) =
+            (sim.world.resource::<Walls>(), sim.world.resource::<WallContacts>(), sim.world.resource::<ParticleCache>());
         for (p, x) in before.iter().enumerate() {
             for (id, w) in walls.list.iter().enumerate() {
                 if !w.kind.is_agitator() || w.shape.nearest(*x).gap_m >= cache.radius[p] {

@@ -3,6 +3,7 @@
 
 use super::{BenchArgs, bad_flag};
 use crate::contact_laws::LawRegistry;
+use crate::measurement::profile::{SETS, StepProfile};
 use crate::protocol::{RunError, RunOptions, deposit_and_bond};
 use crate::scene::{Scene, load_scene};
 
@@ -24,20 +25,39 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     let n = snap.particles.len();
     let omega = 2.0 * std::f64::consts::PI * args.speed;
     let mut best = vec![f64::INFINITY; args.threads.len()];
+    let mut profiles = vec![StepProfile::default(); args.threads.len()];
+    let (mut rebuilds, mut timed) = (0u64, 0u64);
     for _ in 0..args.repeat.max(1) {
         for (k, &t) in args.threads.iter().enumerate() {
             snap.restore(&mut sim).map_err(RunError::Other)?;
             sim.set_threads(Some(t)).map_err(RunError::Other)?;
             sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
             sim.run_steps(200)?; // warm-up: contacts settle into the moving pattern, caches warm
+            sim.world.resource_mut::<StepProfile>().start();
+            let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
             let t0 = std::time::Instant::now();
             sim.run_steps(args.steps)?;
-            best[k] = best[k].min(t0.elapsed().as_secs_f64());
+            let took = t0.elapsed().as_secs_f64();
+            rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
+            timed += args.steps;
+            if took < best[k] {
+                best[k] = took;
+                profiles[k] = sim.world.resource::<StepProfile>().clone();
+            }
         }
     }
+    let mut profile = sim.world.resource_mut::<StepProfile>();
+    profile.enabled = false;
     let mut csv = String::new();
     let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
-    println!("{} particles, {} steps at {} rev/s, best of {}", n, args.steps, args.speed, args.repeat);
+    println!(
+        "{} particles, {} steps at {} rev/s, best of {}; a Verlet rebuild every {:.1} steps",
+        n,
+        args.steps,
+        args.speed,
+        args.repeat,
+        timed as f64 / rebuilds.max(1) as f64
+    );
     for (k, &t) in args.threads.iter().enumerate() {
         let rate = n as f64 * args.steps as f64 / best[k];
         println!(
@@ -48,6 +68,22 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
             best[0] / best[k]
         );
         csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
+    }
+    if args.profile {
+        println!("time per step by schedule set, µs (share), best run of each thread count:");
+        print!("{:>12}", "set");
+        for &t in &args.threads {
+            print!(" | {:>17}", format!("{t} thread(s)"));
+        }
+        println!();
+        for (s, (_, name)) in SETS.iter().enumerate() {
+            print!("{name:>12}");
+            for p in &profiles {
+                let us = p.per_set[s].as_secs_f64() / p.steps.max(1) as f64 * 1e6;
+                print!(" | {us:9.1} ({:4.1} %)", 100.0 * p.per_set[s].as_secs_f64() / p.total().as_secs_f64().max(1e-12));
+            }
+            println!();
+        }
     }
     append_bench_csv(args.csv.as_deref(), &csv)
 }

@@ -291,6 +291,9 @@ pub struct BenchArgs {
     /// Mixing steps before the first measurement of each size (the bed loosens from its bonded rest state).
     #[arg(long, default_value_t = 1000)]
     pub scaling_warmup: u64,
+    /// Also print the time per step of every schedule set (each set's systems, timed by markers).
+    #[arg(long)]
+    pub profile: bool,
 }
 
 /// Run the CLI; the error is printed by `main`, which exits non-zero.

@@ -3,6 +3,7 @@
 pub mod diagnostics;
 pub mod health;
 pub mod power;
+pub mod profile;
 
 pub use diagnostics::{BedDiagnostics, kinetic_energy_j, unbalanced_force};
 pub use health::{Health, HealthFailure};

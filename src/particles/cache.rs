@@ -90,8 +90,7 @@ pub fn gather_particles(
         cache.resize(n);
     }
     let c = &mut *cache;
-    let write = |c: &mut ParticleCache,
-                 (idx, r, m, i, mat, kin): (&ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
+    let write = |c: &mut ParticleCache, (idx, r, m, i, mat, kin): (&ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
         let k = idx.0 as usize;
         c.radius[k] = r.0;
         c.mass[k] = m.0;

@@ -144,7 +144,11 @@ impl Snapshot {
             pair: self.pairs.clone(),
             touch: self.pair_touch.iter().map(|&b| touch_from(b)).collect(),
             held: self.pair_held.clone(),
-            contact: self.pair_normal.iter().map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 }).collect(),
+            contact: self
+                .pair_normal
+                .iter()
+                .map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 })
+                .collect(),
             // No stale forces: the step recomputes every one.
             out: vec![crate::collision::SlotForce::default(); k],
             of_slot: (0..k as u32).collect(),

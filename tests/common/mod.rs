@@ -97,10 +97,7 @@ pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::
 pub fn wall_contacts<L: ContactLaw>(sim: &Sim, p: usize) -> Vec<(u16, grist::collision::ContactPoint, DVec3, L::History)> {
     let wc = sim.world.resource::<grist::collision::WallContacts>();
     let hist = sim.world.resource::<grist::contact_laws::ContactHistory<L>>();
-    wc.of(p)
-        .filter(|&k| wc.touch[k].is_real())
-        .map(|k| (wc.wall[k], wc.contact[k], wc.force[k], hist.wall[k]))
-        .collect()
+    wc.of(p).filter(|&k| wc.touch[k].is_real()).map(|k| (wc.wall[k], wc.contact[k], wc.force[k], hist.wall[k])).collect()
 }
 
 /// `scenes/drum_slice.ron` with its deposition capped at `max_time_s`, written to `dir/slice_short.ron`

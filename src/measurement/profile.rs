@@ -1,0 +1,88 @@
+//! Where the time of a step goes, by schedule set: a marker system between every two chained sets
+//! records the clock, and [`StepProfile`] sums the intervals. Off by default (a marker then returns at
+//! once); `grist bench --profile` switches it on and prints the shares.
+
+use std::time::{Duration, Instant};
+
+use bevy_ecs::prelude::*;
+
+use crate::schedule::StepSystems;
+
+/// The step's sets in schedule order (the order of [`crate::schedule::new_step_schedule`]).
+pub const SETS: [(StepSystems, &str); 13] = [
+    (StepSystems::First, "First"),
+    (StepSystems::Phase, "Phase"),
+    (StepSystems::Gather, "Gather"),
+    (StepSystems::Kinematics, "Kinematics"),
+    (StepSystems::BroadPhase, "BroadPhase"),
+    (StepSystems::NarrowPhase, "NarrowPhase"),
+    (StepSystems::Bonds, "Bonds"),
+    (StepSystems::Forces, "Forces"),
+    (StepSystems::Effects, "Effects"),
+    (StepSystems::Integrate, "Integrate"),
+    (StepSystems::Scatter, "Scatter"),
+    (StepSystems::Measure, "Measure"),
+    (StepSystems::Last, "Last"),
+];
+
+/// Accumulated wall time per set.
+#[derive(Resource, Default, Debug, Clone)]
+pub struct StepProfile {
+    /// Record (default false).
+    pub enabled: bool,
+    /// Time spent in each set of [`SETS`], summed over the recorded steps.
+    pub per_set: [Duration; 13],
+    /// Steps recorded.
+    pub steps: u64,
+    last: Option<Instant>,
+}
+
+impl StepProfile {
+    /// Start recording from zero.
+    pub fn start(&mut self) {
+        *self = StepProfile { enabled: true, ..Default::default() };
+    }
+
+    /// Total recorded time.
+    pub fn total(&self) -> Duration {
+        self.per_set.iter().sum()
+    }
+}
+
+/// Marker before set `K` (K = 13: after the last set). Records the time since the previous marker as
+/// set K − 1's.
+fn mark<const K: usize>(mut p: ResMut<StepProfile>) {
+    if !p.enabled {
+        return;
+    }
+    let now = Instant::now();
+    if K > 0
+        && let Some(t) = p.last
+    {
+        p.per_set[K - 1] += now - t;
+    }
+    p.last = if K == SETS.len() { None } else { Some(now) };
+    if K == SETS.len() {
+        p.steps += 1;
+    }
+}
+
+/// Add the markers to the step schedule.
+pub fn add_markers(schedule: &mut Schedule) {
+    schedule.add_systems((
+        mark::<0>.before(SETS[0].0),
+        mark::<1>.after(SETS[0].0).before(SETS[1].0),
+        mark::<2>.after(SETS[1].0).before(SETS[2].0),
+        mark::<3>.after(SETS[2].0).before(SETS[3].0),
+        mark::<4>.after(SETS[3].0).before(SETS[4].0),
+        mark::<5>.after(SETS[4].0).before(SETS[5].0),
+        mark::<6>.after(SETS[5].0).before(SETS[6].0),
+        mark::<7>.after(SETS[6].0).before(SETS[7].0),
+        mark::<8>.after(SETS[7].0).before(SETS[8].0),
+        mark::<9>.after(SETS[8].0).before(SETS[9].0),
+        mark::<10>.after(SETS[9].0).before(SETS[10].0),
+        mark::<11>.after(SETS[10].0).before(SETS[11].0),
+        mark::<12>.after(SETS[11].0).before(SETS[12].0),
+        mark::<13>.after(SETS[12].0),
+    ));
+}
