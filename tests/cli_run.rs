@@ -68,3 +68,50 @@ fn run_reports_schema_and_power_growing_with_speed() {
     assert_eq!(r["speeds"][1]["power_w"], r2["speeds"][1]["power_w"]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `grist bench --profile` prints the time per step of every schedule set; the sets with work get time, and
+/// together they are the step (the markers bracket the whole schedule; what lies outside is the step loop).
+#[test]
+fn bench_profile_lists_every_set() {
+    let dir = std::env::temp_dir().join(format!("grist_bench_profile_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = common::short_slice(&dir, 0.2);
+    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
+        .args(["bench", scene.to_str().unwrap(), "--steps", "300", "--repeat", "1", "--threads", "1", "--profile"])
+        .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    // "threads 1: 0.123 s, … M particle-steps/s, 410.0 µs/step, speed-up 1.00"
+    let line = stdout.lines().find(|l| l.starts_with("threads 1:")).expect("a result line");
+    let step_us: f64 = line.split(", ").find(|f| f.ends_with("µs/step")).unwrap().trim_end_matches(" µs/step").parse().unwrap();
+    let mut total = 0.0;
+    for set in [
+        "First",
+        "Phase",
+        "Gather",
+        "Kinematics",
+        "BroadPhase",
+        "NarrowPhase",
+        "Bonds",
+        "Forces",
+        "Effects",
+        "Integrate",
+        "Scatter",
+        "Measure",
+        "Last",
+    ] {
+        let row = stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{set} |")))
+            .unwrap_or_else(|| panic!("no row for {set}:\n{stdout}"));
+        let us: f64 = row.split('|').nth(1).unwrap().split('(').next().unwrap().trim().parse().unwrap();
+        if ["Gather", "NarrowPhase", "Forces", "Integrate", "Scatter"].contains(&set) {
+            assert!(us > 0.0, "{set} took no time: {row}");
+        }
+        total += us;
+    }
+    assert!((total - step_us).abs() <= 0.05 * step_us, "sets sum to {total:.1} µs, the step took {step_us:.1} µs:\n{stdout}");
+    std::fs::remove_dir_all(&dir).ok();
+}
