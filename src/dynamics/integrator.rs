@@ -41,13 +41,13 @@ pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
     )
 }
 
-/// The rotation by angle |ω|·dt about ω/|ω| as a unit quaternion (Yade: `Quaternion(AngleAxis(...))`).
-/// For the tiny angles of a DEM step the half-angle sine and cosine come from their Taylor series, which
-/// is exact to round-off below 1e-2 rad (the first omitted terms are < 1e-18 relative); larger angles use
-/// `sin_cos`.
+/// The rotation by angle |ω|·dt about ω/|ω| as a unit quaternion (Yade: `Quaternion(AngleAxis(...))`),
+/// from ω and w2 = |ω|² > 0. With h = |ω|dt/2 the quaternion is (ω · sin(h)/|ω|, cos h); for the tiny angles
+/// of a DEM step (h < 1e-2) sin(h)/|ω| = (dt/2)(1 − h²/6 + …) and cos h come from their Taylor series in
+/// h² = w2·dt²/4, exact to round-off (the first omitted terms are < 1e-18 relative), so the hot loop needs
+/// neither the square root of w2 nor a division. Larger angles use `sin_cos`.
 #[inline]
-pub fn step_rotation(w: DVec3, wn: f64, dt: f64) -> DQuat {
-    let h = 0.5 * wn * dt;
+pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     // Multiplications by rounded reciprocals (no divisions in the hot loop): still exact to round-off.
     const S3: f64 = 1.0 / 6.0;
     const S5: f64 = 1.0 / 20.0;
@@ -56,13 +56,15 @@ pub fn step_rotation(w: DVec3, wn: f64, dt: f64) -> DQuat {
     const C4: f64 = 1.0 / 12.0;
     const C6: f64 = 1.0 / 30.0;
     const C8: f64 = 1.0 / 56.0;
-    let (s, c) = if h < 1e-2 {
-        let h2 = h * h;
-        (h * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))), 1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))))
+    let h2 = 0.25 * w2 * dt * dt;
+    let (sin_over_w, c) = if h2 < 1e-4 {
+        (0.5 * dt * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))), 1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))))
     } else {
-        h.sin_cos()
+        let wn = w2.sqrt();
+        let (s, c) = (0.5 * wn * dt).sin_cos();
+        (s / wn, c)
     };
-    let a = w * (s / wn);
+    let a = w * sin_over_w;
     DQuat::from_xyzw(a.x, a.y, a.z, c)
 }
 
@@ -127,9 +129,9 @@ pub fn integrate_leapfrog(
                 *w += alpha * dt;
             }
             *x += *v * dt;
-            let wn = w.length();
-            if wn > 0.0 {
-                *q = (step_rotation(*w, wn, dt) * *q).normalize();
+            let w2 = w.length_squared();
+            if w2 > 0.0 {
+                *q = (step_rotation(*w, w2, dt) * *q).normalize();
             }
             if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
         })
@@ -155,7 +157,7 @@ mod tests {
             (DVec3::new(0.0, 900.0, 0.0), 1e-3),
         ] {
             let wn = w.length();
-            let a = step_rotation(w, wn, dt);
+            let a = step_rotation(w, w.length_squared(), dt);
             let b = DQuat::from_axis_angle(w / wn, wn * dt);
             for (x, y) in a.to_array().iter().zip(b.to_array()) {
                 assert!((x - y).abs() <= 4.0 * f64::EPSILON, "{a:?} vs {b:?}");
