@@ -551,17 +551,28 @@ fn separating_advice<'a>(pb: &Problem, effects: impl Iterator<Item = &'a FittedE
         .join("; ")
 }
 
-/// A two-effect model as the answer: `partial`, with the pair and its dominant member named.
+/// A two-effect model as the answer: `partial`, with the pair and its dominant member named. The dominant
+/// member's look-alikes (signatures step 4 flagged as not separable from it) are named too, with the
+/// measurements that would tell them apart: with these data the correction could be theirs.
 fn pair_partial(pb: &Problem, pair: &ModelScore, why: String) -> Verdict {
     let dominant = dominant_member(pb, pair);
-    Verdict {
-        kind: VerdictKind::Partial,
-        models: vec![pair.label.clone(), dominant.clone()],
-        reason: format!(
-            "{why}; {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)"
-        ),
-        advice: Some(separating_advice(pb, pair.effects.iter())),
+    let look_alikes: Vec<String> = collinearity(pb)
+        .into_iter()
+        .filter(|c| !c.separable && (c.a == dominant || c.b == dominant))
+        .map(|c| if c.a == dominant { c.b } else { c.a })
+        .filter(|other| !pair.effects.iter().any(|e| &e.name == other))
+        .collect();
+    let mut reason = format!(
+        "{why}; {dominant} carries most of the correction; a pair is not a confident name (one effect outside the library can look like two)"
+    );
+    let mut advice = separating_advice(pb, pair.effects.iter());
+    if !look_alikes.is_empty() {
+        reason += &format!("; {dominant} cannot be told from {} with these data (nearly collinear signatures)", look_alikes.join(", "));
+        for c in pb.candidates.iter().filter(|c| look_alikes.contains(&c.name)) {
+            advice += &format!("; {}: {}", c.name, c.separating_measurement);
+        }
     }
+    Verdict { kind: VerdictKind::Partial, models: vec![pair.label.clone(), dominant.clone()], reason, advice: Some(advice) }
 }
 
 /// Decide from the scored models (`scores[0]` is the baseline).

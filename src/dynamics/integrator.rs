@@ -58,7 +58,10 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     const C8: f64 = 1.0 / 56.0;
     let h2 = 0.25 * w2 * dt * dt;
     let (sin_over_w, c) = if h2 < 1e-4 {
-        (0.5 * dt * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))), 1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))))
+        (
+            0.5 * dt * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))),
+            1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))),
+        )
     } else {
         let wn = w2.sqrt();
         let (s, c) = (0.5 * wn * dt).sin_cos();
