@@ -149,7 +149,8 @@ fn twin_experiments_on_the_test_scene() {
         assert!((got - value).abs() <= 0.25 * (value - off).abs(), "{effect}: fitted {got}, hidden {value}");
         // The corrected run uses a new bed: its error includes bed-to-bed noise (~10 % at 1 rev). Wall
         // friction's whole effect here is ~−23 %, so only an improvement is required of it (measured:
-        // 22.6 % → 15.0 %, not halved; see the README); every other effect must halve the error.
+        // 22.6 % → 15.0 % with the previous engine, not halved; 18.8 % → 7.6 % with the current one; see the
+        // README); every other effect must halve the error.
         let factor = if effect == "wall_friction" { 1.0 } else { 0.5 };
         assert!(after <= factor * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
         assert!(out_dir(effect).join("corrected.ron").exists() && out_dir(effect).join("power.svg").exists());
