@@ -118,6 +118,9 @@ impl<L: ContactLaw> Default for ContactHistory<L> {
     }
 }
 
+/// Restores a saved history into the world; the lengths are the (pair, wall) entries it must hold.
+pub type LoadHistory = fn(&mut World, &[u8], (usize, usize)) -> Result<(), String>;
+
 /// Which law is active, with type-erased access to its history for snapshots and reports.
 #[derive(Resource, Clone, Copy)]
 pub struct ActiveLaw {
@@ -125,7 +128,7 @@ pub struct ActiveLaw {
     /// Serialise the history (postcard bytes); `keep` restricts the pair history to those entries.
     pub save_history: fn(&World, Option<&[usize]>) -> Vec<u8>,
     /// Restore a history saved by `save_history` of the same law, which must hold (pair, wall) entries.
-    pub load_history: fn(&mut World, &[u8], (usize, usize)) -> Result<(), String>,
+    pub load_history: LoadHistory,
     /// Number of bonded particle pairs.
     pub count_bonds: fn(&World) -> usize,
     /// Per pair entry ([`PairContacts`]): a real contact that is bonded.
