@@ -51,10 +51,12 @@ fn sweep_runs_with_slurm_script_and_gnu_parallel_and_collects() {
         "--",
         "--speeds",
         "1.2",
+        // One revolution measured: over 0.2 rev the mean shaft power of this slice can be negative (the
+        // bed gives back elastic energy; one realization gave −4.1 W), which is physics, not a sweep bug.
         "--spinup-revs",
-        "0.1",
+        "0.25",
         "--measure-revs",
-        "0.2",
+        "1",
     ]));
     assert!(out.contains("wrote 4 cases"), "{out}");
     let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(sw.join("sweep.json")).unwrap()).unwrap();
@@ -114,7 +116,7 @@ fn sweep_runs_with_slurm_script_and_gnu_parallel_and_collects() {
         assert_eq!(r[0], k.to_string());
         let p: f64 = r[col("power_w")].parse().unwrap();
         assert_eq!(p.to_bits(), power_of(&sw.join(format!("case_{k:03}/report.json"))).to_bits(), "row {k}");
-        assert!(p > 0.0);
+        assert!(p > 0.0, "row {k}: power {p} W");
     }
     // Rolling resistance at the same damping adds power (effect signature, not just bookkeeping).
     let p = |k: usize| rows[k][col("power_w")].parse::<f64>().unwrap();
