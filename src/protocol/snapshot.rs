@@ -120,6 +120,10 @@ impl Snapshot {
         if self.wall_particle.windows(2).any(|w| w[0] > w[1]) || self.wall_particle.last().is_some_and(|&p| p as usize >= n) {
             return Err(format!("snapshot's wall contacts are not sorted by particle 0..{n}"));
         }
+        let parts = sim.world.resource::<crate::geometry::Walls>().list.len();
+        if let Some(id) = self.wall_ids.iter().find(|&&id| id as usize >= parts) {
+            return Err(format!("snapshot names wall part {id}, the scene has {parts}"));
+        }
         let k = self.pairs.len();
         if self.pair_touch.len() != k || self.pair_held.len() != k || self.pair_normal.len() != k {
             return Err("snapshot's pair-contact arrays differ in length".to_string());
