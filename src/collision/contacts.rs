@@ -184,4 +184,16 @@ impl WallContacts {
     pub fn count_real(&self) -> usize {
         self.touch.iter().filter(|t| t.is_real()).count()
     }
+
+    /// `start` for `n` particles from `particle`, which must be sorted.
+    pub fn index_by_particle(&mut self, n: usize) {
+        let mut start = vec![0u32; n + 1];
+        for &p in &self.particle {
+            start[p as usize + 1] += 1;
+        }
+        for p in 0..n {
+            start[p + 1] += start[p];
+        }
+        self.start = start;
+    }
 }

@@ -85,17 +85,9 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
         *touch = if existing { Touch::Existing } else { Touch::New };
         *contact = ContactPoint { normal, normal_prev, overlap_m };
     });
-    if pc.of_slot.len() != list.pairs.len() {
-        // a list built without its remap (a restored or hand-edited state): index it afresh
-        pc.of_slot = vec![NO_ENTRY; list.pairs.len()];
-        let mut by_pair: Vec<(usize, [u32; 2])> = (0..pc.len()).map(|e| (e, pc.pair[e])).collect();
-        by_pair.sort_unstable_by_key(|x| x.1);
-        for (slot, p) in list.pairs.iter().enumerate() {
-            if let Ok(k) = by_pair.binary_search_by_key(p, |x| x.1) {
-                pc.of_slot[slot] = by_pair[k].0 as u32;
-            }
-        }
-    }
+    // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
+    // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
+    assert_eq!(pc.of_slot.len(), list.pairs.len(), "PairContacts::of_slot is not aligned with the Verlet list");
     // rayon's collect keeps the sequential order, so entries are appended in slot order whatever the
     // thread count
     let fresh: Vec<(u32, ContactPoint)> = (&list.pairs, &pc.of_slot)
@@ -170,7 +162,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         .collect();
     let total: usize = chunks.iter().map(Vec::len).sum();
     let mut next = WallContacts {
-        start: vec![0; n + 1],
+        start: Vec::new(),
         particle: Vec::with_capacity(total),
         wall: Vec::with_capacity(total),
         touch: Vec::with_capacity(total),
@@ -182,7 +174,6 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         remap: Vec::with_capacity(total),
     };
     for (p, w, touch, cp, before) in chunks.into_iter().flatten() {
-        next.start[p as usize + 1] += 1;
         if touch == Touch::New {
             next.new_slots.push(next.particle.len() as u32);
         }
@@ -192,8 +183,6 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         next.contact.push(cp);
         next.remap.push(before);
     }
-    for p in 0..n {
-        next.start[p + 1] += next.start[p];
-    }
+    next.index_by_particle(n);
     *wc = next;
 }

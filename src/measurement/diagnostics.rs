@@ -3,7 +3,7 @@
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
-use crate::collision::{NO_ENTRY, NeighborList, PairContacts, WallContacts};
+use crate::collision::{NO_ENTRY, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
@@ -29,9 +29,9 @@ impl Default for BedDiagnostics {
 
 /// Yade's `unbalancedForce(useMaxForce=False)` (PHYSICS.md §6): mean over dynamic particles of
 /// |F + m g| divided by the mean over real contacts of |F_contact|. Chunked sums in a fixed order; pair
-/// contacts are summed in pair order (through the sorted Verlet list), so a restored state, whose
-/// entries are in another order, gives the same bits.
-pub fn unbalanced_force(cache: &ParticleCache, list: &NeighborList, pc: &PairContacts, wc: &WallContacts, gravity: glam::DVec3) -> f64 {
+/// contacts are summed in pair order (in Verlet slot order, through `of_slot`: the slots are sorted by
+/// pair), so a restored state, whose entries are in another order, gives the same bits.
+pub fn unbalanced_force(cache: &ParticleCache, pc: &PairContacts, wc: &WallContacts, gravity: glam::DVec3) -> f64 {
     const CHUNK: usize = 4096;
     let (num, ndyn) = (0..cache.len().div_ceil(CHUNK))
         .into_par_iter()
@@ -57,7 +57,6 @@ pub fn unbalanced_force(cache: &ParticleCache, list: &NeighborList, pc: &PairCon
             ncont += 1;
         }
     }
-    debug_assert_eq!(pc.of_slot.len(), list.pairs.len());
     for (f, t) in wc.force.iter().zip(&wc.touch) {
         if t.is_real() {
             den += f.length();
@@ -84,7 +83,6 @@ pub fn measure_bed(
     mut diag: ResMut<BedDiagnostics>,
     ctl: Res<StepControl>,
     cache: Res<ParticleCache>,
-    list: Res<NeighborList>,
     pc: Res<PairContacts>,
     wc: Res<WallContacts>,
     mut health: ResMut<Health>,
@@ -92,7 +90,7 @@ pub fn measure_bed(
     if diag.every_steps == 0 || !(ctl.step + 1).is_multiple_of(diag.every_steps) {
         return;
     }
-    diag.unbalanced_force = unbalanced_force(&cache, &list, &pc, &wc, ctl.gravity_m_s2);
+    diag.unbalanced_force = unbalanced_force(&cache, &pc, &wc, ctl.gravity_m_s2);
     diag.kinetic_energy_j = kinetic_energy_j(&cache);
     diag.at_step = ctl.step + 1;
     if diag.kinetic_energy_j > health.max_kinetic_energy_j || !diag.kinetic_energy_j.is_finite() {

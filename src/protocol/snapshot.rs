@@ -159,15 +159,8 @@ impl Snapshot {
             ..Default::default()
         };
         {
-            let mut start = vec![0u32; n + 1];
-            for &p in &self.wall_particle {
-                start[p as usize + 1] += 1;
-            }
-            for p in 0..n {
-                start[p + 1] += start[p];
-            }
-            *sim.world.resource_mut::<WallContacts>() = WallContacts {
-                start,
+            let mut wc = WallContacts {
+                start: Vec::new(),
                 particle: self.wall_particle.clone(),
                 wall: self.wall_ids.clone(),
                 touch: self.wall_touch.iter().map(|&b| touch_from(b)).collect(),
@@ -182,6 +175,8 @@ impl Snapshot {
                 new_slots: Vec::new(),
                 remap: (0..m as u32).collect(),
             };
+            wc.index_by_particle(n);
+            *sim.world.resource_mut::<WallContacts>() = wc;
         }
         (law.load_history)(&mut sim.world, &self.history, (self.pairs.len(), m))?;
         for mut a in sim.world.query::<&mut Agitator>().iter_mut(&mut sim.world) {
