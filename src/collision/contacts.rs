@@ -86,6 +86,8 @@ pub struct PairContacts {
     pub new_slots: Vec<u32>,
     /// Set on the step of a Verlet rebuild: new entry → its entry before the rebuild.
     pub remap: Option<Vec<u32>>,
+    /// Per particle, its entries in the force reduction's order ([`PairIncidence`]).
+    pub incidence: PairIncidence,
 }
 
 impl PairContacts {
@@ -121,6 +123,12 @@ impl PairContacts {
     /// Number of real contacts.
     pub fn count_real(&self) -> usize {
         self.touch.iter().filter(|t| t.is_real()).count()
+    }
+
+    /// Bring [`Self::incidence`] up to date with the entries of `n` particles: index the entries appended
+    /// since the last call, or index all of them after a rebuild, a restore or an overflow.
+    pub fn update_incidence(&mut self, n: usize) {
+        self.incidence.update(&self.pair, n);
     }
 
     /// The entry of the real contact between particles i < j, if any.
@@ -195,5 +203,180 @@ impl WallContacts {
             start[p + 1] += start[p];
         }
         self.start = start;
+    }
+}
+
+/// Flags an incidence whose particle is body 1 of its entry (bit 31; entry indices stay below 2³¹).
+pub const BODY1: u32 = 1 << 31;
+
+/// Free places per particle when the incidence index is built, for the contacts created before the next
+/// Verlet rebuild (about 20 a step in the drum, spread over the bed).
+const INCIDENCE_SLACK: u32 = 4;
+
+/// Per particle, the pair entries it belongs to, ordered by partner: those where it is body 2 (partner
+/// below it) then those where it is body 1 (partner above) — the order of its Verlet slots — so the force
+/// reduction reads only real entries, in an order independent of the thread count and of where in the
+/// entry list a contact was appended.
+///
+/// Built from the entries after each Verlet rebuild with [`INCIDENCE_SLACK`] free places per particle;
+/// entries appended between rebuilds are inserted at their place, and a particle whose places run out
+/// triggers a new build.
+#[derive(Default, Debug, Clone)]
+pub struct PairIncidence {
+    /// Particle p's places are `start[p]..start[p+1]`; the first `len[p]` are used.
+    pub start: Vec<u32>,
+    pub len: Vec<u16>,
+    /// An entry index, `| BODY1` where the particle is body 1.
+    pub items: Vec<u32>,
+    /// Entries `0..covered` are indexed; `None`: the index must be built.
+    covered: Option<usize>,
+    /// Number of builds (for tests and the memory census).
+    pub builds: u64,
+}
+
+impl PairIncidence {
+    /// Particle p's incidences, in reduction order.
+    #[inline]
+    pub fn of(&self, p: usize) -> &[u32] {
+        let a = self.start[p] as usize;
+        &self.items[a..a + self.len[p] as usize]
+    }
+
+    /// Forget the index (the entries were re-sorted or replaced).
+    pub fn invalidate(&mut self) {
+        self.covered = None;
+    }
+
+    /// Index the entries of `pairs` for `n` particles (see [`PairContacts::update_incidence`]).
+    pub fn update(&mut self, pairs: &[[u32; 2]], n: usize) {
+        match self.covered {
+            Some(k) if k <= pairs.len() && self.start.len() == n + 1 => {
+                for e in k..pairs.len() {
+                    let [i, j] = pairs[e];
+                    if !self.insert(pairs, j as usize, e as u32) || !self.insert(pairs, i as usize, e as u32 | BODY1) {
+                        self.build(pairs, n);
+                        return;
+                    }
+                }
+                self.covered = Some(pairs.len());
+            }
+            _ => self.build(pairs, n),
+        }
+    }
+
+    /// The partner of particle p in incidence `item`.
+    #[inline]
+    fn partner(pairs: &[[u32; 2]], item: u32) -> u32 {
+        let e = (item & !BODY1) as usize;
+        if item & BODY1 != 0 { pairs[e][1] } else { pairs[e][0] }
+    }
+
+    /// Insert `item` into p's places at its partner's rank; false when p has no free place.
+    fn insert(&mut self, pairs: &[[u32; 2]], p: usize, item: u32) -> bool {
+        let (a, used) = (self.start[p] as usize, self.len[p] as usize);
+        if a + used == self.start[p + 1] as usize {
+            return false;
+        }
+        let key = Self::partner(pairs, item);
+        let mut k = a + used;
+        while k > a && Self::partner(pairs, self.items[k - 1]) > key {
+            self.items[k] = self.items[k - 1];
+            k -= 1;
+        }
+        self.items[k] = item;
+        self.len[p] += 1;
+        true
+    }
+
+    /// Index every entry: count, leave free places, fill in entry order, then order each particle's
+    /// incidences by partner (already so when the entries are sorted by pair, as after a rebuild).
+    fn build(&mut self, pairs: &[[u32; 2]], n: usize) {
+        assert!(pairs.len() < BODY1 as usize, "more than 2^31 pair entries");
+        let mut start = vec![0u32; n + 1];
+        for &[i, j] in pairs {
+            start[i as usize + 1] += 1;
+            start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            start[p + 1] += start[p] + INCIDENCE_SLACK;
+        }
+        self.items.clear();
+        self.items.resize(start[n] as usize, 0);
+        self.len.clear();
+        self.len.resize(n, 0);
+        for (e, &[i, j]) in pairs.iter().enumerate() {
+            for (p, item) in [(j as usize, e as u32), (i as usize, e as u32 | BODY1)] {
+                self.items[start[p] as usize + self.len[p] as usize] = item;
+                self.len[p] += 1;
+            }
+        }
+        self.start = start;
+        for p in 0..n {
+            let a = self.start[p] as usize;
+            let run = &mut self.items[a..a + self.len[p] as usize];
+            if run.windows(2).any(|w| Self::partner(pairs, w[0]) > Self::partner(pairs, w[1])) {
+                run.sort_unstable_by_key(|&x| Self::partner(pairs, x));
+            }
+        }
+        self.covered = Some(pairs.len());
+        self.builds += 1;
+    }
+
+    /// Heap bytes held (allocated capacity).
+    pub fn bytes(&self) -> usize {
+        self.start.capacity() * 4 + self.len.capacity() * 2 + self.items.capacity() * 4
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Particle p's entries ordered by partner, from scratch (what the reduction must visit).
+    fn by_partner(pairs: &[[u32; 2]], p: u32) -> Vec<u32> {
+        let mut v: Vec<(u32, u32)> = pairs
+            .iter()
+            .enumerate()
+            .filter_map(|(e, &[i, j])| match p {
+                _ if p == j => Some((i, e as u32)),
+                _ if p == i => Some((j, e as u32 | BODY1)),
+                _ => None,
+            })
+            .collect();
+        v.sort();
+        v.into_iter().map(|(_, x)| x).collect()
+    }
+
+    #[test]
+    fn incidence_follows_appended_entries_and_overflows_into_a_rebuild() {
+        let n = 6;
+        // sorted, as after a Verlet rebuild
+        let mut pairs = vec![[0, 2], [0, 5], [1, 2], [2, 3], [3, 5]];
+        let mut inc = PairIncidence::default();
+        inc.update(&pairs, n);
+        assert_eq!(inc.builds, 1);
+        for p in 0..n {
+            assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
+        }
+        // appended between rebuilds, out of pair order: inserted at their partner's rank
+        pairs.extend([[1, 3], [0, 1], [2, 5]]);
+        inc.update(&pairs, n);
+        assert_eq!(inc.builds, 1, "room enough: no rebuild");
+        for p in 0..n {
+            assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
+        }
+        // more new contacts of particle 4 than it has free places: a new build, same order
+        pairs.extend([[0, 4], [1, 4], [2, 4], [3, 4], [4, 5]]);
+        inc.update(&pairs, n);
+        assert_eq!(inc.builds, 2);
+        for p in 0..n {
+            assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
+        }
+        // a re-sorted list (invalidated) or another particle count is indexed afresh
+        inc.invalidate();
+        inc.update(&pairs, n);
+        assert_eq!(inc.builds, 3);
+        inc.update(&pairs, n + 1);
+        assert_eq!((inc.builds, inc.of(n)), (4, &[][..]));
     }
 }

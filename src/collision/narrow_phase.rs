@@ -47,6 +47,7 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
     gather(&mut pc.contact, &from, room);
     gather(&mut pc.out, &from, room);
     pc.of_slot = of_slot;
+    pc.incidence.invalidate();
     let new_real = pc.count_real();
     pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {

@@ -18,7 +18,7 @@ use crate::particles::ParticleCache;
 /// Marker for "no old slot" in [`NeighborList::remap`].
 pub const NO_SLOT: u32 = u32::MAX;
 
-/// Candidate pairs and the per-particle index used to reduce pair forces in a fixed order.
+/// Candidate pairs, with the agitator parts and static walls each particle may meet before the next build.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct NeighborList {
     /// Candidate pairs, sorted lexicographically, i < j.
@@ -27,12 +27,6 @@ pub struct NeighborList {
     pub skin_m: f64,
     /// Particle positions at the last build.
     pub pos_at_build: Vec<DVec3>,
-    /// The slots where p is body 1 are `first_start[p]..first_start[p+1]` (the pairs are sorted by i).
-    pub first_start: Vec<u32>,
-    /// The slots where p is body 2 are `second[second_start[p]..second_start[p+1]]`, ascending.
-    /// Together: p's slots ordered by partner, those below p then those above.
-    pub second_start: Vec<u32>,
-    pub second: Vec<u32>,
     /// Set on the step of a rebuild: new slot → old slot of the same pair, or [`NO_SLOT`].
     pub remap: Option<Vec<u32>>,
     /// Number of builds so far.
@@ -78,39 +72,8 @@ impl NeighborList {
         self.pairs = new_pairs;
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
-        self.build_incidence(pos.len());
         self.builds += 1;
         self.force_rebuild = false;
-    }
-
-    fn build_incidence(&mut self, n: usize) {
-        let mut first = vec![0u32; n + 1];
-        let mut second = vec![0u32; n + 1];
-        for p in &self.pairs {
-            first[p[0] as usize + 1] += 1;
-            second[p[1] as usize + 1] += 1;
-        }
-        for k in 1..=n {
-            first[k] += first[k - 1];
-            second[k] += second[k - 1];
-        }
-        let mut fill = second.clone();
-        self.second.clear();
-        self.second.resize(self.pairs.len(), 0);
-        // ascending slots, so each particle's list is ascending
-        for (slot, p) in self.pairs.iter().enumerate() {
-            let q = p[1] as usize;
-            self.second[fill[q] as usize] = slot as u32;
-            fill[q] += 1;
-        }
-        self.first_start = first;
-        self.second_start = second;
-    }
-
-    /// Slots where `p` is body 1 (partner `pairs[slot][1]` > p), ascending.
-    #[inline]
-    pub fn as_first(&self, p: usize) -> std::ops::Range<usize> {
-        self.first_start[p] as usize..self.first_start[p + 1] as usize
     }
 
     /// Agitator parts particle `p` may touch before the next build.
@@ -166,12 +129,6 @@ impl NeighborList {
             }
         }
         self.angle_at_build_rad = walls.agitator_angle_rad;
-    }
-
-    /// Slots where `p` is body 2 (partner `pairs[slot][0]` < p), ascending.
-    #[inline]
-    pub fn as_second(&self, p: usize) -> &[u32] {
-        &self.second[self.second_start[p] as usize..self.second_start[p + 1] as usize]
     }
 }
 

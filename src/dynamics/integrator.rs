@@ -11,7 +11,7 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::collision::{NO_ENTRY, NeighborList, PairContacts, WallContacts};
+use crate::collision::{BODY1, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
@@ -48,20 +48,9 @@ pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
 /// neither the square root of w2 nor a division. Larger angles use `sin_cos`.
 #[inline]
 pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
-    // Multiplications by rounded reciprocals (no divisions in the hot loop): still exact to round-off.
-    const S3: f64 = 1.0 / 6.0;
-    const S5: f64 = 1.0 / 20.0;
-    const S7: f64 = 1.0 / 42.0;
-    const C2: f64 = 0.5;
-    const C4: f64 = 1.0 / 12.0;
-    const C6: f64 = 1.0 / 30.0;
-    const C8: f64 = 1.0 / 56.0;
     let h2 = 0.25 * w2 * dt * dt;
-    let (sin_over_w, c) = if h2 < 1e-4 {
-        (
-            0.5 * dt * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))),
-            1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))),
-        )
+    let (sin_over_w, c) = if h2 < SERIES_LIMIT {
+        rotation_series(h2, dt)
     } else {
         let wn = w2.sqrt();
         let (s, c) = (0.5 * wn * dt).sin_cos();
@@ -71,40 +60,185 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     DQuat::from_xyzw(a.x, a.y, a.z, c)
 }
 
+/// Particles per parallel task of the leapfrog.
+const BLOCK: usize = 512;
+/// Particles advanced side by side in [`advance_lanes`].
+const LANES: usize = 4;
+
+/// Up to [`LANES`] particles' state, advanced in place.
+struct State<'a> {
+    x: &'a mut [DVec3],
+    v: &'a mut [DVec3],
+    w: &'a mut [DVec3],
+    q: &'a mut [DQuat],
+}
+
+/// The same particles' reduced loads and constants.
+struct Load<'a> {
+    f: &'a [DVec3],
+    t: &'a [DVec3],
+    m: &'a [f64],
+    inertia: &'a [f64],
+    kinematic: &'a [bool],
+}
+
+/// Component-wise Cundall damping of a lane (`cundall_damp` on one coordinate, same operations).
+#[inline(always)]
+fn damp(acc: f64, vel: f64, dt: f64, lambda: f64) -> f64 {
+    acc * (1.0 - lambda * sign(acc * (vel + 0.5 * dt * acc)))
+}
+
+/// The leapfrog step of up to [`LANES`] particles, written lane by lane in structure-of-arrays form so the
+/// independent particles' long dependency chains (division, rotation series, quaternion product, square root
+/// of the norm) interleave and vectorise instead of running one after another. Every lane performs exactly
+/// the operations of the one-particle formulas (`cundall_damp`, `step_rotation`, glam's quaternion product
+/// and `normalize`), so the results are bit for bit those of a particle-by-particle loop. Returns the first
+/// lane whose new state is not finite.
+#[inline(always)]
+fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<usize> {
+    const L: usize = LANES;
+    let n = s.x.len();
+    // Load, padding unused lanes with a benign resting particle (never written back).
+    let mut v = [[0.0; L]; 3];
+    let mut w = [[0.0; L]; 3];
+    let mut q = [[0.0; L]; 4];
+    q[3] = [1.0; L];
+    let mut acc = [[0.0; L]; 3];
+    let mut alpha = [[0.0; L]; 3];
+    let mut dynamic = [false; L];
+    for l in 0..n {
+        let (vl, wl, ql) = (s.v[l].to_array(), s.w[l].to_array(), s.q[l].to_array());
+        let (f, t, m, inertia) = (ld.f[l], ld.t[l], ld.m[l], ld.inertia[l]);
+        let a = f / m + g;
+        let al = t / inertia;
+        for d in 0..3 {
+            v[d][l] = vl[d];
+            w[d][l] = wl[d];
+            acc[d][l] = a[d];
+            alpha[d][l] = al[d];
+        }
+        for d in 0..4 {
+            q[d][l] = ql[d];
+        }
+        dynamic[l] = !ld.kinematic[l];
+    }
+    // Velocities: a = F/m + g, α = T/I (computed above), damped, v += a·dt, ω += α·dt.
+    if lambda != 0.0 {
+        for d in 0..3 {
+            for l in 0..L {
+                acc[d][l] = damp(acc[d][l], v[d][l], dt, lambda);
+                alpha[d][l] = damp(alpha[d][l], w[d][l], dt, lambda);
+            }
+        }
+    }
+    for d in 0..3 {
+        for l in 0..L {
+            if dynamic[l] {
+                v[d][l] += acc[d][l] * dt;
+                w[d][l] += alpha[d][l] * dt;
+            }
+        }
+    }
+    // Orientation: q ← normalize(step_rotation(ω) · q) where |ω| > 0.
+    let mut w2 = [0.0; L];
+    let mut h2 = [0.0; L];
+    let mut sin_over_w = [0.0; L];
+    let mut cos_h = [0.0; L];
+    for l in 0..L {
+        w2[l] = w[0][l] * w[0][l] + w[1][l] * w[1][l] + w[2][l] * w[2][l];
+        h2[l] = 0.25 * w2[l] * dt * dt;
+        let (so, c) = rotation_series(h2[l], dt);
+        sin_over_w[l] = so;
+        cos_h[l] = c;
+    }
+    for l in 0..n {
+        if h2[l] >= SERIES_LIMIT {
+            let wn = w2[l].sqrt();
+            let (sn, c) = (0.5 * wn * dt).sin_cos();
+            sin_over_w[l] = sn / wn;
+            cos_h[l] = c;
+        }
+    }
+    let mut qn = [[0.0; L]; 4];
+    for l in 0..L {
+        let (x0, y0, z0, w0) = (w[0][l] * sin_over_w[l], w[1][l] * sin_over_w[l], w[2][l] * sin_over_w[l], cos_h[l]);
+        let (x1, y1, z1, w1) = (q[0][l], q[1][l], q[2][l], q[3][l]);
+        let p = [
+            w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+            w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1,
+            w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1,
+            w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1,
+        ];
+        let recip = 1.0 / (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]).sqrt();
+        for d in 0..4 {
+            qn[d][l] = p[d] * recip;
+        }
+    }
+    // Store; positions x += v·dt.
+    let mut bad = None;
+    for l in 0..n {
+        let vl = DVec3::new(v[0][l], v[1][l], v[2][l]);
+        let wl = DVec3::new(w[0][l], w[1][l], w[2][l]);
+        s.x[l] += vl * dt;
+        s.v[l] = vl;
+        s.w[l] = wl;
+        if w2[l] > 0.0 {
+            s.q[l] = DQuat::from_xyzw(qn[0][l], qn[1][l], qn[2][l], qn[3][l]);
+        }
+        if bad.is_none() && !(s.x[l].is_finite() && vl.is_finite() && wl.is_finite()) {
+            bad = Some(l);
+        }
+    }
+    bad
+}
+
+/// Below this h² = (|ω|dt/2)² the rotation's half-angle sine and cosine come from their series.
+const SERIES_LIMIT: f64 = 1e-4;
+
+/// sin(h)/|ω| and cos h from their Taylor series in h² (see [`step_rotation`]).
+#[inline(always)]
+fn rotation_series(h2: f64, dt: f64) -> (f64, f64) {
+    // Multiplications by rounded reciprocals (no divisions in the hot loop): still exact to round-off.
+    const S3: f64 = 1.0 / 6.0;
+    const S5: f64 = 1.0 / 20.0;
+    const S7: f64 = 1.0 / 42.0;
+    const C2: f64 = 0.5;
+    const C4: f64 = 1.0 / 12.0;
+    const C6: f64 = 1.0 / 30.0;
+    const C8: f64 = 1.0 / 56.0;
+    (0.5 * dt * (1.0 - h2 * S3 * (1.0 - h2 * S5 * (1.0 - h2 * S7))), 1.0 - h2 * C2 * (1.0 - h2 * C4 * (1.0 - h2 * C6 * (1.0 - h2 * C8))))
+}
+
 /// Sum the contact forces onto particles and advance them one step (set `Integrate`).
 pub fn integrate_leapfrog(
     mut cache: ResMut<ParticleCache>,
     ctl: Res<StepControl>,
-    list: Res<NeighborList>,
-    pc: Res<PairContacts>,
+    mut pc: ResMut<PairContacts>,
     wc: Res<WallContacts>,
     mut health: ResMut<Health>,
 ) {
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
     let c = &mut *cache;
-    let (list, pc, wc) = (&*list, &*pc, &*wc);
+    let wc = &*wc;
     // 1. Reduction: positions are read for lever arms, so every particle is summed before any moves.
+    pc.update_incidence(c.len());
     let pos = &c.pos;
+    let pc = &*pc;
     (&mut c.force, &mut c.torque).into_par_iter().enumerate().with_min_len(256).for_each(|(p, (f_out, t_out))| {
         let mut f = DVec3::ZERO;
         let mut t = DVec3::ZERO;
         let xp = pos[p];
-        // Entries without a contact hold zeros (see `PairContacts::out`), so only slots without an
-        // entry are skipped. Partners in ascending order: those below p (p is body 2), then above.
-        for &slot in list.as_second(p) {
-            let entry = pc.of_slot[slot as usize];
-            if entry != NO_ENTRY {
-                let o = &pc.out[entry as usize];
-                let other = list.pairs[slot as usize][0] as usize;
+        // Entries without a contact hold zeros (see `PairContacts::out`) and are added as such. Partners
+        // in ascending order: those below p (p is body 2), then above.
+        for &item in pc.incidence.of(p) {
+            let e = (item & !BODY1) as usize;
+            let o = &pc.out[e];
+            if item & BODY1 == 0 {
                 // t2 = (x1 − x2) × f2 − t1
+                let other = pc.pair[e][0] as usize;
                 f += o.force2;
                 t += (pos[other] - xp).cross(o.force2) - o.torque1;
-            }
-        }
-        for slot in list.as_first(p) {
-            let entry = pc.of_slot[slot];
-            if entry != NO_ENTRY {
-                let o = &pc.out[entry as usize];
+            } else {
                 f -= o.force2;
                 t += o.torque1;
             }
@@ -119,24 +253,31 @@ pub fn integrate_leapfrog(
         *f_out = f;
         *t_out = t;
     });
-    // 2. Leapfrog, in place.
-    let bad = (&mut c.pos, &mut c.vel, &mut c.ang_vel, &mut c.ori, &c.force, &c.torque, &c.mass, &c.inertia, &c.kinematic)
+    // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`).
+    let bad = (
+        c.pos.par_chunks_mut(BLOCK),
+        c.vel.par_chunks_mut(BLOCK),
+        c.ang_vel.par_chunks_mut(BLOCK),
+        c.ori.par_chunks_mut(BLOCK),
+        c.force.par_chunks(BLOCK),
+        c.torque.par_chunks(BLOCK),
+        c.mass.par_chunks(BLOCK),
+        c.inertia.par_chunks(BLOCK),
+        c.kinematic.par_chunks(BLOCK),
+    )
         .into_par_iter()
         .enumerate()
-        .with_min_len(256)
-        .filter_map(|(p, (x, v, w, q, &f, &t, &m, &inertia, &kinematic))| {
-            if !kinematic {
-                let a = cundall_damp(f / m + g, *v, dt, lambda);
-                *v += a * dt;
-                let alpha = cundall_damp(t / inertia, *w, dt, lambda);
-                *w += alpha * dt;
+        .filter_map(|(b, (x, v, w, q, f, t, m, i, k))| {
+            let mut bad = None;
+            for l in (0..x.len()).step_by(LANES) {
+                let e = (l + LANES).min(x.len());
+                let state = State { x: &mut x[l..e], v: &mut v[l..e], w: &mut w[l..e], q: &mut q[l..e] };
+                let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &i[l..e], kinematic: &k[l..e] };
+                if let (None, Some(p)) = (bad, advance_lanes(state, load, dt, g, lambda)) {
+                    bad = Some(b * BLOCK + l + p);
+                }
             }
-            *x += *v * dt;
-            let w2 = w.length_squared();
-            if w2 > 0.0 {
-                *q = (step_rotation(*w, w2, dt) * *q).normalize();
-            }
-            if x.is_finite() && v.is_finite() && w.is_finite() { None } else { Some(p) }
+            bad
         })
         .min();
     if let Some(p) = bad {
@@ -150,6 +291,73 @@ pub fn integrate_leapfrog(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one-particle leapfrog the lanes must reproduce bit for bit.
+    fn advance_one(
+        x: &mut DVec3,
+        v: &mut DVec3,
+        w: &mut DVec3,
+        q: &mut DQuat,
+        (f, t, m, i, kin): (DVec3, DVec3, f64, f64, bool),
+        dt: f64,
+        g: DVec3,
+        lambda: f64,
+    ) {
+        if !kin {
+            let a = cundall_damp(f / m + g, *v, dt, lambda);
+            *v += a * dt;
+            let alpha = cundall_damp(t / i, *w, dt, lambda);
+            *w += alpha * dt;
+        }
+        *x += *v * dt;
+        let w2 = w.length_squared();
+        if w2 > 0.0 {
+            *q = (step_rotation(*w, w2, dt) * *q).normalize();
+        }
+    }
+
+    #[test]
+    fn lanes_reproduce_the_one_particle_leapfrog_bit_for_bit() {
+        let mut s = 99u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let n = 11; // two full blocks of lanes and a partial one
+        let v3 = |r: &mut dyn FnMut() -> f64, k: f64| DVec3::new(r() * k, r() * k, r() * k);
+        let mut x: Vec<DVec3> = (0..n).map(|_| v3(&mut rnd, 1.0)).collect();
+        let mut v: Vec<DVec3> = (0..n).map(|_| v3(&mut rnd, 2.0)).collect();
+        let mut w: Vec<DVec3> = (0..n).map(|_| v3(&mut rnd, 300.0)).collect();
+        w[2] = DVec3::ZERO; // kinematic without spin: q must stay as it is
+        w[5] = DVec3::new(0.0, 3.0e3, 0.0); // beyond the series: sin_cos
+        let mut q: Vec<DQuat> = (0..n).map(|_| DQuat::from_xyzw(rnd(), rnd(), rnd(), rnd()).normalize()).collect();
+        let f: Vec<DVec3> = (0..n).map(|_| v3(&mut rnd, 1e-2)).collect();
+        let t: Vec<DVec3> = (0..n).map(|_| v3(&mut rnd, 1e-6)).collect();
+        let m: Vec<f64> = (0..n).map(|_| 1e-4 * (1.5 + rnd())).collect();
+        let inertia: Vec<f64> = m.iter().map(|m| 0.4 * m * 1e-6).collect();
+        let kin: Vec<bool> = (0..n).map(|k| k % 4 == 2).collect();
+        let (dt, g) = (3.58e-5, DVec3::new(0.0, 0.0, -9.81));
+        for lambda in [0.0, 0.2] {
+            let (mut x1, mut v1, mut w1, mut q1) = (x.clone(), v.clone(), w.clone(), q.clone());
+            for k in 0..n {
+                advance_one(&mut x1[k], &mut v1[k], &mut w1[k], &mut q1[k], (f[k], t[k], m[k], inertia[k], kin[k]), dt, g, lambda);
+            }
+            let (mut x2, mut v2, mut w2, mut q2) = (x.clone(), v.clone(), w.clone(), q.clone());
+            for l in (0..n).step_by(LANES) {
+                let e = (l + LANES).min(n);
+                let state = State { x: &mut x2[l..e], v: &mut v2[l..e], w: &mut w2[l..e], q: &mut q2[l..e] };
+                let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
+                assert_eq!(advance_lanes(state, load, dt, g, lambda), None);
+            }
+            assert_eq!((x1, v1, w1, q1.clone()), (x2, v2, w2, q2), "lambda {lambda}");
+            assert_eq!(q1[2], q[2], "a particle without spin keeps its orientation");
+        }
+        // A non-finite state is reported with its lane.
+        x[6].x = f64::NAN;
+        let state = State { x: &mut x[4..8], v: &mut v[4..8], w: &mut w[4..8], q: &mut q[4..8] };
+        let load = Load { f: &f[4..8], t: &t[4..8], m: &m[4..8], inertia: &inertia[4..8], kinematic: &kin[4..8] };
+        assert_eq!(advance_lanes(state, load, dt, g, 0.0), Some(2));
+    }
 
     #[test]
     fn step_rotation_equals_axis_angle_to_round_off() {

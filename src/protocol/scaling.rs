@@ -93,13 +93,23 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
             "Verlet list",
             bytes(&l.pairs)
                 + bytes(&l.pos_at_build)
-                + bytes(&l.first_start)
-                + bytes(&l.second_start)
-                + bytes(&l.second)
                 + l.remap.as_ref().map_or(0, bytes)
-                + bytes(&l.static_near),
+                + bytes(&l.static_near)
+                + bytes(&l.agitator_near_start)
+                + bytes(&l.agitator_near),
         ),
-        ("pair contacts", bytes(&pc.touch) + bytes(&pc.contact) + bytes(&pc.out) + bytes(&pc.new_slots)),
+        (
+            "pair contacts",
+            bytes(&pc.pair)
+                + bytes(&pc.touch)
+                + bytes(&pc.held)
+                + bytes(&pc.contact)
+                + bytes(&pc.out)
+                + bytes(&pc.of_slot)
+                + bytes(&pc.new_slots)
+                + pc.remap.as_ref().map_or(0, bytes),
+        ),
+        ("pair incidence (reduction index)", pc.incidence.bytes()),
         (
             "wall contacts",
             bytes(&wc.start)
