@@ -8,6 +8,7 @@
 //! The reduced contact force and torque of a step are not state (the next step recomputes them); they
 //! live here only, not in components, and are what outputs and tests read (Yade's `O.forces`).
 
+use bevy_ecs::change_detection::{ContiguousRef, Tick};
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 
@@ -71,15 +72,24 @@ pub type GatherQuery<'a> = (&'a ParticleIndex, &'a Position, &'a Velocity, &'a A
 /// The constant properties, re-read only when one of them changed or particles were added.
 pub type PropertyQuery<'a> = (&'a ParticleIndex, &'a Radius, &'a Mass, &'a Inertia, &'a MaterialId, Has<Kinematic>);
 
-/// Filter: a particle whose properties changed since the last gather (true for new particles).
-pub type PropertyChanged = Or<(Changed<Radius>, Changed<Mass>, Changed<Inertia>, Changed<MaterialId>, Changed<ParticleIndex>)>;
+/// The change ticks of the properties: a particle whose properties changed since the last gather (or a new one).
+pub type PropertyTicks<'a> = (Ref<'a, Radius>, Ref<'a, Mass>, Ref<'a, Inertia>, Ref<'a, MaterialId>, Ref<'a, ParticleIndex>);
+
+/// True when some component of the table slice changed since the system last ran.
+/// `Tick::is_newer_than` for the youngest tick of the slice: a branch-free minimum the compiler vectorises.
+fn any_changed<T>(r: &ContiguousRef<T>) -> bool {
+    let this = r.this_run_tick().get();
+    let since_system = this.wrapping_sub(r.last_run_tick().get()).min(Tick::MAX.get());
+    let youngest = r.changed_ticks_slice().iter().map(|t| this.wrapping_sub(t.get())).min().unwrap_or(u32::MAX);
+    youngest.min(Tick::MAX.get()) < since_system
+}
 
 /// Copy particle components into [`ParticleCache`] (set `Gather`).
 pub fn gather_particles(
     mut cache: ResMut<ParticleCache>,
     q: Query<GatherQuery, With<Particle>>,
-    props: Query<PropertyQuery, (With<Particle>, PropertyChanged)>,
-    all_props: Query<PropertyQuery, With<Particle>>,
+    props: Query<PropertyQuery, With<Particle>>,
+    prop_ticks: Query<PropertyTicks, With<Particle>>,
     kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
     mut kinematic_removed: RemovedComponents<Kinematic>,
 ) {
@@ -98,18 +108,53 @@ pub fn gather_particles(
         c.material[k] = mat.0;
         c.kinematic[k] = kin;
     };
-    if resized {
-        all_props.iter().for_each(|p| write(c, p));
-    } else {
+    // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
+    // table (a few µs for the drum, against ~20 for a per-entity `Changed` filter) and re-read all of them
+    // when any changed.
+    let Ok(ticks) = prop_ticks.contiguous_iter() else { unreachable!("a query of table components with an archetypal filter is dense") };
+    let changed = ticks
+        .into_iter()
+        .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx));
+    if resized || changed {
         props.iter().for_each(|p| write(c, p));
     }
-    for (idx, x, v, w, o) in &q {
-        let k = idx.0 as usize;
-        debug_assert!(k < n, "ParticleIndex {k} out of range 0..{n}: indices must be dense");
-        c.pos[k] = x.0;
-        c.vel[k] = v.0;
-        c.ang_vel[k] = w.0;
-        c.ori[k] = o.0;
+    // Table by table: the components come as slices (bevy's contiguous access), and a table whose
+    // particles have consecutive indices — the usual case, as particles are spawned in index order — is a
+    // straight copy into one range of the arrays.
+    let Ok(tables) = q.contiguous_iter() else { unreachable!("a query of table components with an archetypal filter is dense") };
+    for (idx, x, v, w, o) in tables {
+        match consecutive(idx) {
+            Some(r) => {
+                copy_in(&mut c.pos[r.clone()], x, |s| s.0);
+                copy_in(&mut c.vel[r.clone()], v, |s| s.0);
+                copy_in(&mut c.ang_vel[r.clone()], w, |s| s.0);
+                copy_in(&mut c.ori[r], o, |s| s.0);
+            }
+            None => {
+                for (k, i) in idx.iter().enumerate() {
+                    let i = i.0 as usize;
+                    debug_assert!(i < n, "ParticleIndex {i} out of range 0..{n}: indices must be dense");
+                    c.pos[i] = x[k].0;
+                    c.vel[i] = v[k].0;
+                    c.ang_vel[i] = w[k].0;
+                    c.ori[i] = o[k].0;
+                }
+            }
+        }
+    }
+}
+
+/// The index range of a table whose particles' indices are consecutive, ascending.
+fn consecutive(idx: &[ParticleIndex]) -> Option<std::ops::Range<usize>> {
+    let first = idx.first()?.0 as usize;
+    idx.iter().enumerate().all(|(k, i)| i.0 as usize == first + k).then(|| first..first + idx.len())
+}
+
+/// `dst[k] = f(&src[k])`. (Serial: split over rayon tasks, the eight copies of a drum step were slower.)
+#[inline]
+fn copy_in<S, T>(dst: &mut [T], src: &[S], f: impl Fn(&S) -> T) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = f(s);
     }
 }
 
@@ -118,11 +163,90 @@ pub type ScatterQuery<'a> = (&'a ParticleIndex, &'a mut Position, &'a mut Veloci
 
 /// Write the integrated state back to the components (set `Scatter`).
 pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {
-    for (idx, mut x, mut v, mut w, mut o) in &mut q {
-        let k = idx.0 as usize;
-        x.0 = cache.pos[k];
-        v.0 = cache.vel[k];
-        w.0 = cache.ang_vel[k];
-        o.0 = cache.ori[k];
+    let c = &*cache;
+    let Ok(tables) = q.contiguous_iter_mut() else { unreachable!("a query of table components with an archetypal filter is dense") };
+    for (idx, mut x, mut v, mut w, mut o) in tables {
+        // (`as_mut` marks the components changed, as per-entity writes would)
+        let (x, v, w, o) = (x.as_mut(), v.as_mut(), w.as_mut(), o.as_mut());
+        match consecutive(idx) {
+            Some(r) => {
+                copy_in(x, &c.pos[r.clone()], |&s| Position(s));
+                copy_in(v, &c.vel[r.clone()], |&s| Velocity(s));
+                copy_in(w, &c.ang_vel[r.clone()], |&s| AngularVelocity(s));
+                copy_in(o, &c.ori[r], |&s| Orientation(s));
+            }
+            None => {
+                for (k, i) in idx.iter().enumerate() {
+                    let i = i.0 as usize;
+                    x[k].0 = c.pos[i];
+                    v[k].0 = c.vel[i];
+                    w[k].0 = c.ang_vel[i];
+                    o[k].0 = c.ori[i];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spawn(world: &mut World, k: u32, kinematic: bool) -> Entity {
+        let x = DVec3::new(k as f64, 0.0, 0.0);
+        let mut e = world.spawn((
+            Particle,
+            ParticleIndex(k),
+            Position(x),
+            Velocity(DVec3::Y * k as f64),
+            AngularVelocity(DVec3::Z),
+            Orientation(DQuat::IDENTITY),
+            Radius(0.001 * (k + 1) as f64),
+            Mass(1.0 + k as f64),
+            Inertia(0.1),
+            MaterialId(0),
+        ));
+        if kinematic {
+            e.insert(Kinematic);
+        }
+        e.id()
+    }
+
+    /// Gather copies every particle to its index — whether a table's indices run consecutively (one range)
+    /// or not (one by one), across the two tables a `Kinematic` marker makes — and picks up a property that
+    /// changed between steps, and only then re-reads properties; scatter writes the state back.
+    #[test]
+    fn gather_follows_indices_and_changed_properties_and_scatter_writes_back() {
+        let mut world = World::new();
+        world.insert_resource(ParticleCache::default());
+        // indices out of spawn order in the dynamic table, one kinematic particle in a table of its own
+        let ids: Vec<Entity> = [(3, false), (0, false), (2, true), (1, false)].iter().map(|&(k, kin)| spawn(&mut world, k, kin)).collect();
+        let mut gather = bevy_ecs::schedule::Schedule::default();
+        gather.add_systems(gather_particles);
+        gather.run(&mut world);
+        let c = world.resource::<ParticleCache>();
+        for k in 0..4 {
+            assert_eq!(c.pos[k], DVec3::new(k as f64, 0.0, 0.0));
+            assert_eq!(c.vel[k], DVec3::Y * k as f64);
+            assert_eq!(c.mass[k], 1.0 + k as f64);
+            assert_eq!(c.kinematic[k], k == 2);
+        }
+        // a property changed by a system between steps (as `density_scale` does) is re-read
+        world.get_mut::<Mass>(ids[0]).unwrap().0 = 40.0;
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().mass[3], 40.0);
+        // unchanged properties are not re-read: a value planted in the cache survives
+        world.resource_mut::<ParticleCache>().mass[1] = -1.0;
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().mass[1], -1.0);
+        // scatter: cache → components
+        world.resource_mut::<ParticleCache>().pos[2] = DVec3::splat(7.0);
+        world.resource_mut::<ParticleCache>().ori[1] = DQuat::from_rotation_z(0.5);
+        let mut scatter = bevy_ecs::schedule::Schedule::default();
+        scatter.add_systems(scatter_particles);
+        scatter.run(&mut world);
+        assert_eq!(world.get::<Position>(ids[2]).unwrap().0, DVec3::splat(7.0));
+        assert_eq!(world.get::<Orientation>(ids[3]).unwrap().0, DQuat::from_rotation_z(0.5));
+        assert_eq!(world.get::<Position>(ids[0]).unwrap().0, DVec3::new(3.0, 0.0, 0.0));
     }
 }
