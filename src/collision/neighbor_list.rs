@@ -140,10 +140,13 @@ struct CellGrid {
     /// `cell_start[c]..cell_start[c+1]` indexes `items` for cell c.
     cell_start: Vec<u32>,
     items: Vec<u32>,
+    /// Position and radius of `items[k]`, in the same order: a cell's particles are read from consecutive
+    /// memory instead of scattered over the particle arrays.
+    sorted: Vec<(DVec3, f64)>,
 }
 
 impl CellGrid {
-    fn new(pos: &[DVec3], cell_m: f64) -> Self {
+    fn new(pos: &[DVec3], radius: &[f64], cell_m: f64) -> Self {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for p in pos {
@@ -187,7 +190,8 @@ impl CellGrid {
         }
         cell_start.copy_within(0..ncell, 1);
         cell_start[0] = 0;
-        Self { origin: lo, inv_cell, dims, cell_start, items }
+        let sorted = items.iter().map(|&i| (pos[i as usize], radius[i as usize])).collect();
+        Self { origin: lo, inv_cell, dims, cell_start, items, sorted }
     }
 
     fn coords(&self, p: DVec3) -> [usize; 3] {
@@ -202,15 +206,21 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         return Vec::new();
     }
     let r_max = radius.iter().cloned().fold(0.0, f64::max);
-    let grid = CellGrid::new(pos, 2.0 * r_max + skin);
+    let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin);
+    // Particles are visited in cell order, not index order: consecutive particles then share their
+    // neighbour cells, which stay in cache (in index order each particle's 9 rows of cells were a fresh,
+    // scattered read: 240 against ~100 ns a particle in the drum). Each particle's partners come out as
+    // one run sorted by j; the runs are then put in index order.
     const CHUNK: usize = 256;
-    let chunks: Vec<Vec<[u32; 2]>> = (0..pos.len().div_ceil(CHUNK))
+    let n = pos.len();
+    let chunks: Vec<Vec<[u32; 2]>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|chunk| {
             let mut out = Vec::with_capacity(CHUNK * 4);
             let mut neigh: Vec<u32> = Vec::with_capacity(32);
-            for i in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
-                let xi = pos[i];
+            for k in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
+                let i = grid.items[k] as usize;
+                let xi = grid.sorted[k].0;
                 let ri = radius[i] + skin;
                 let [cx, cy, cz] = grid.coords(xi);
                 neigh.clear();
@@ -221,12 +231,11 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
                         let x1 = (cx + 1).min(grid.dims[0] - 1);
                         let a = grid.cell_start[row + x0] as usize;
                         let b = grid.cell_start[row + x1 + 1] as usize;
-                        for &j in &grid.items[a..b] {
-                            if (j as usize) > i {
-                                let reach = ri + radius[j as usize];
-                                if (pos[j as usize] - xi).length_squared() < reach * reach {
-                                    neigh.push(j);
-                                }
+                        for (&j, &(xj, rj)) in grid.items[a..b].iter().zip(&grid.sorted[a..b]) {
+                            let reach = ri + rj;
+                            // one branch, rarely taken: `j > i` alone would be a coin flip per candidate
+                            if ((j as usize) > i) & ((xj - xi).length_squared() < reach * reach) {
+                                neigh.push(j);
                             }
                         }
                     }
@@ -237,10 +246,19 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
             out
         })
         .collect();
-    let total = chunks.iter().map(Vec::len).sum();
-    let mut pairs = Vec::with_capacity(total);
-    for c in chunks {
-        pairs.extend(c);
+    // Counting sort of the runs by i.
+    let mut start = vec![0u32; n + 1];
+    for p in chunks.iter().flatten() {
+        start[p[0] as usize + 1] += 1;
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut pairs = vec![[0u32; 2]; start[n] as usize];
+    for p in chunks.into_iter().flatten() {
+        let at = &mut start[p[0] as usize];
+        pairs[*at as usize] = p;
+        *at += 1;
     }
     pairs
 }
@@ -272,10 +290,12 @@ pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleC
             .into_par_iter()
             .with_min_len(512)
             .map(|p| {
-                let reach = radius[p] + skin;
+                let (x, reach) = (pos[p], radius[p] + skin);
+                let rho = (x.y * x.y + x.z * x.z).sqrt();
                 walls.always.iter().enumerate().fold(0u8, |mask, (k, &id)| {
-                    let gap = walls.list[id as usize].shape.nearest(pos[p]).gap_m;
-                    if gap < reach { mask | 1 << k } else { mask }
+                    let w = &walls.list[id as usize];
+                    // the cheap lower bound settles most particles (those deep in the bed) without `nearest`
+                    if w.gap_lower_bound(x, rho) < reach && w.shape.nearest(x).gap_m < reach { mask | 1 << k } else { mask }
                 })
             })
             .collect();
