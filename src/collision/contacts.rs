@@ -195,14 +195,15 @@ impl WallContacts {
 
     /// `start` for `n` particles from `particle`, which must be sorted.
     pub fn index_by_particle(&mut self, n: usize) {
-        let mut start = vec![0u32; n + 1];
+        let start = &mut self.start;
+        start.clear();
+        start.resize(n + 1, 0);
         for &p in &self.particle {
             start[p as usize + 1] += 1;
         }
         for p in 0..n {
             start[p + 1] += start[p];
         }
-        self.start = start;
     }
 }
 

@@ -119,7 +119,13 @@ const WALL_CHUNK: usize = 512;
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the
 /// law decides when they end), then gains the parts it newly touches.
-pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>) {
+pub fn detect_wall_contacts(
+    walls: Res<Walls>,
+    list: Res<NeighborList>,
+    cache: Res<ParticleCache>,
+    mut wc: ResMut<WallContacts>,
+    mut spare: Local<WallContacts>,
+) {
     let c = &*cache;
     let n = c.len();
     let old = &*wc;
@@ -128,6 +134,11 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         .map(|chunk| {
             let mut out: Vec<WallEntry> = Vec::new();
             for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
+                let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
+                let agitator_parts = list.agitator_near(p);
+                if near_mask == 0 && agitator_parts.is_empty() && old.of(p).is_empty() {
+                    continue; // most grains: nothing in reach, nothing kept
+                }
                 let (x, r) = (c.pos[p], c.radius[p]);
                 let first = out.len();
                 // 1. contacts kept from the last step
@@ -140,9 +151,8 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
                 }
                 // 2. new contacts with parts not already touched
                 let rho = (x.y * x.y + x.z * x.z).sqrt();
-                let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
                 let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
-                for &id in statics.chain(list.agitator_near(p).iter()) {
+                for &id in statics.chain(agitator_parts.iter()) {
                     let w = &walls.list[id as usize];
                     if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
                         continue;
@@ -161,19 +171,19 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
             out
         })
         .collect();
+    // Refill last step's spare arrays instead of allocating eight new ones every step.
     let total: usize = chunks.iter().map(Vec::len).sum();
-    let mut next = WallContacts {
-        start: Vec::new(),
-        particle: Vec::with_capacity(total),
-        wall: Vec::with_capacity(total),
-        touch: Vec::with_capacity(total),
-        contact: Vec::with_capacity(total),
-        force: vec![DVec3::ZERO; total],
-        moment: vec![DVec3::ZERO; total],
-        point: vec![DVec3::ZERO; total],
-        new_slots: Vec::new(),
-        remap: Vec::with_capacity(total),
-    };
+    let mut next = std::mem::take(&mut *spare);
+    next.particle.clear();
+    next.wall.clear();
+    next.touch.clear();
+    next.contact.clear();
+    next.new_slots.clear();
+    next.remap.clear();
+    for v in [&mut next.force, &mut next.moment, &mut next.point] {
+        v.clear();
+        v.resize(total, DVec3::ZERO);
+    }
     for (p, w, touch, cp, before) in chunks.into_iter().flatten() {
         if touch == Touch::New {
             next.new_slots.push(next.particle.len() as u32);
@@ -185,5 +195,5 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         next.remap.push(before);
     }
     next.index_by_particle(n);
-    *wc = next;
+    *spare = std::mem::replace(&mut *wc, next);
 }

@@ -43,29 +43,30 @@ pub fn measure_agitator_torque(
     let mut torque = 0.0;
     let mut contacts = 0;
     let mut wedged = 0;
-    for p in 0..wc.start.len().saturating_sub(1) {
-        let mut blade = false;
-        let mut trough = false;
-        let squeeze = |slot: usize| wc.contact[slot].overlap_m > WEDGE_OVERLAP_RATIO * cache.radius[p];
-        for slot in wc.of(p) {
-            if !wc.touch[slot].is_real() {
-                continue;
-            }
-            let w = &walls.list[wc.wall[slot] as usize];
-            if w.kind.is_agitator() {
-                let point = wc.point[slot];
-                let f_on_agitator = -wc.force[slot];
-                torque += (point.cross(f_on_agitator) - wc.moment[slot]).dot(DVec3::X);
-                contacts += 1;
-                blade |= w.kind == WallKind::Blade && squeeze(slot);
-            } else if matches!(w.shape, crate::geometry::Shape::Trough { .. }) {
-                trough |= squeeze(slot);
-            }
+    // The list is sorted by particle: walk its entries (the same order as particle by particle, so the
+    // same sum), closing a particle's blade/trough flags when the next particle starts.
+    let (mut blade, mut trough) = (false, false);
+    for k in 0..wc.len() {
+        let p = wc.particle[k] as usize;
+        if k > 0 && wc.particle[k - 1] as usize != p {
+            wedged += (blade && trough) as u32;
+            (blade, trough) = (false, false);
         }
-        if blade && trough {
-            wedged += 1;
+        if !wc.touch[k].is_real() {
+            continue;
+        }
+        let squeeze = wc.contact[k].overlap_m > WEDGE_OVERLAP_RATIO * cache.radius[p];
+        let w = &walls.list[wc.wall[k] as usize];
+        if w.kind.is_agitator() {
+            let f_on_agitator = -wc.force[k];
+            torque += (wc.point[k].cross(f_on_agitator) - wc.moment[k]).dot(DVec3::X);
+            contacts += 1;
+            blade |= w.kind == WallKind::Blade && squeeze;
+        } else if matches!(w.shape, crate::geometry::Shape::Trough { .. }) {
+            trough |= squeeze;
         }
     }
+    wedged += (blade && trough) as u32;
     let omega = agitators.iter().map(|a| a.omega_rad_per_s).next().unwrap_or(0.0);
     *out = AgitatorTorque { torque_nm: torque, omega_rad_per_s: omega, contacts, wedged };
 }
@@ -173,5 +174,72 @@ mod tests {
         // sample std of {10, 20} = 7.0710678
         assert!((log.window_std_w() - 50f64.sqrt()).abs() < 1e-12);
         assert_eq!(log.samples_w, vec![10.0, 20.0]);
+    }
+
+    /// Torque of known forces at known points, the contact count, and the wedge census: a grain squeezed
+    /// between a blade and the trough counts, one touching only a blade (or squeezed too little) does not,
+    /// and an ended contact counts for nothing.
+    #[test]
+    fn torque_contacts_and_wedged_grains_of_a_hand_made_contact_list() {
+        use crate::collision::{ContactPoint, Touch};
+        use crate::geometry::{Shape, WallEntry};
+        use crate::particles::ParticleCache;
+        let part = |shape, kind| WallEntry {
+            shape,
+            material: 0,
+            kind,
+            omega_rad_per_s: 0.0,
+            x_range_m: [f64::NEG_INFINITY, f64::INFINITY],
+            rho_max_m: f64::INFINITY,
+            face_normal: DVec3::Z,
+        };
+        let walls = Walls {
+            list: vec![
+                part(Shape::Trough { radius_m: 0.125 }, WallKind::Drum),
+                part(Shape::Plane { point: DVec3::ZERO, normal: DVec3::Z }, WallKind::Blade),
+                part(Shape::Shaft { radius_m: 0.015 }, WallKind::Shaft),
+            ],
+            ..Default::default()
+        };
+        let r = 0.005;
+        let deep = 0.02 * r; // above WEDGE_OVERLAP_RATIO
+        let shallow = 0.005 * r;
+        // (particle, wall, touch, overlap, force on the particle, point, moment)
+        let rows = [
+            (0, 0, Touch::Existing, deep, DVec3::Z, DVec3::new(0.0, 0.0, -0.12), DVec3::ZERO),
+            (0, 1, Touch::Existing, deep, DVec3::new(0.0, 0.0, 2.0), DVec3::new(0.0, 0.1, 0.0), DVec3::new(0.5, 0.0, 0.0)),
+            (1, 1, Touch::New, deep, DVec3::new(0.0, 1.0, 0.0), DVec3::new(0.0, 0.0, 0.1), DVec3::ZERO),
+            (2, 0, Touch::Existing, deep, DVec3::Z, DVec3::ZERO, DVec3::ZERO),
+            (2, 1, Touch::Existing, shallow, DVec3::new(0.0, 0.0, 1.0), DVec3::new(0.0, 0.05, 0.0), DVec3::ZERO),
+            (3, 2, Touch::None, deep, DVec3::new(0.0, 0.0, 9.0), DVec3::new(0.0, 0.02, 0.0), DVec3::ZERO),
+        ];
+        let mut wc = WallContacts::default();
+        for &(p, w, t, u, f, c, m) in &rows {
+            wc.particle.push(p);
+            wc.wall.push(w);
+            wc.touch.push(t);
+            wc.contact.push(ContactPoint { normal: DVec3::Z, normal_prev: DVec3::Z, overlap_m: u });
+            wc.force.push(f);
+            wc.point.push(c);
+            wc.moment.push(m);
+        }
+        wc.index_by_particle(4);
+        let mut cache = ParticleCache::default();
+        cache.resize(4);
+        cache.radius.fill(r);
+        let mut world = World::new();
+        world.insert_resource(wc);
+        world.insert_resource(walls);
+        world.insert_resource(cache);
+        world.insert_resource(AgitatorTorque::default());
+        world.spawn(Agitator { angle_rad: 0.0, omega_rad_per_s: 3.0 });
+        let mut s = Schedule::default();
+        s.add_systems(measure_agitator_torque);
+        s.run(&mut world);
+        let t = *world.resource::<AgitatorTorque>();
+        // (c × −F − M)·x: grain 0 on the blade: (0.1 ŷ × −2 ẑ)·x̂ − 0.5 = −0.2 − 0.5; grain 1: (0.1 ẑ × −ŷ)·x̂ = 0.1;
+        // grain 2: (0.05 ŷ × −ẑ)·x̂ = −0.05; grain 3's shaft contact has ended.
+        assert!((t.torque_nm - (-0.7 + 0.1 - 0.05)).abs() < 1e-15, "{}", t.torque_nm);
+        assert_eq!((t.contacts, t.wedged, t.omega_rad_per_s), (3, 1, 3.0));
     }
 }
