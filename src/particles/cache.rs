@@ -111,17 +111,26 @@ pub fn gather_particles(
     // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
     // table (a few µs for the drum, against ~20 for a per-entity `Changed` filter) and re-read all of them
     // when any changed.
-    let Ok(ticks) = prop_ticks.contiguous_iter() else { unreachable!("a query of table components with an archetypal filter is dense") };
-    let changed = ticks
-        .into_iter()
-        .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx));
+    // (A query that cannot be read by table — a component moved to sparse-set storage — re-reads every step.)
+    let changed = prop_ticks.contiguous_iter().map_or(true, |ticks| {
+        ticks
+            .into_iter()
+            .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx))
+    });
     if resized || changed {
         props.iter().for_each(|p| write(c, p));
     }
     // Table by table: the components come as slices (bevy's contiguous access), and a table whose
     // particles have consecutive indices — the usual case, as particles are spawned in index order — is a
     // straight copy into one range of the arrays.
-    let Ok(tables) = q.contiguous_iter() else { unreachable!("a query of table components with an archetypal filter is dense") };
+    let Ok(tables) = q.contiguous_iter() else {
+        // not readable by table (sparse-set storage): entity by entity
+        for (idx, x, v, w, o) in &q {
+            let i = idx.0 as usize;
+            (c.pos[i], c.vel[i], c.ang_vel[i], c.ori[i]) = (x.0, v.0, w.0, o.0);
+        }
+        return;
+    };
     for (idx, x, v, w, o) in tables {
         match consecutive(idx) {
             Some(r) => {
@@ -164,7 +173,14 @@ pub type ScatterQuery<'a> = (&'a ParticleIndex, &'a mut Position, &'a mut Veloci
 /// Write the integrated state back to the components (set `Scatter`).
 pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {
     let c = &*cache;
-    let Ok(tables) = q.contiguous_iter_mut() else { unreachable!("a query of table components with an archetypal filter is dense") };
+    let Ok(tables) = q.contiguous_iter_mut() else {
+        // not readable by table (sparse-set storage): entity by entity
+        for (idx, mut x, mut v, mut w, mut o) in &mut q {
+            let i = idx.0 as usize;
+            (x.0, v.0, w.0, o.0) = (c.pos[i], c.vel[i], c.ang_vel[i], c.ori[i]);
+        }
+        return;
+    };
     for (idx, mut x, mut v, mut w, mut o) in tables {
         // (`as_mut` marks the components changed, as per-entity writes would)
         let (x, v, w, o) = (x.as_mut(), v.as_mut(), w.as_mut(), o.as_mut());
