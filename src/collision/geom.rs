@@ -48,7 +48,7 @@ pub struct BodyKinematics {
 }
 
 /// The two rotation axes of `precompute`, from the previous normal (None on a new contact).
-#[inline]
+#[inline(always)]
 fn rotation_axes(n_prev: Option<DVec3>, n: DVec3, w_sum: DVec3, dt: f64) -> (DVec3, DVec3) {
     match n_prev {
         Some(n_old) => (n_old.cross(n), n_old * (0.5 * dt * n_old.dot(w_sum))),
@@ -58,7 +58,7 @@ fn rotation_axes(n_prev: Option<DVec3>, n: DVec3, w_sum: DVec3, dt: f64) -> (DVe
 
 /// Sphere–sphere geometry (`Ig2_Sphere_Sphere_ScGeom`, with `avoidGranularRatcheting=True`), from the
 /// narrow phase's normal n = (x2 − x1)/|x2 − x1| and overlap u_n = r1 + r2 − |x2 − x1|.
-#[inline]
+#[inline(always)]
 pub fn sphere_sphere(b1: &BodyKinematics, b2: &BodyKinematics, n: DVec3, overlap: f64, n_prev: Option<DVec3>, dt: f64) -> ContactGeom {
     let (r1, r2) = (b1.radius, b2.radius);
     let point = b1.pos + n * (r1 - 0.5 * overlap);
@@ -85,7 +85,7 @@ pub fn sphere_sphere(b1: &BodyKinematics, b2: &BodyKinematics, n: DVec3, overlap
 /// Wall–sphere geometry (`Ig2_Facet_Sphere_ScGeom`): the wall is body 1 with reference radius 2·r.
 /// `n` (wall → sphere) and `overlap` = r − gap come from the wall's nearest-point query;
 /// `wall_vel_at` gives the wall's surface velocity at a point and `wall_ang_vel` its angular velocity.
-#[inline]
+#[inline(always)]
 pub fn wall_sphere(
     s: &BodyKinematics,
     n: DVec3,

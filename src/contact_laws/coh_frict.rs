@@ -66,7 +66,7 @@ pub struct Stiffness {
 }
 
 /// kn and ks by Yade's harmonic rules from the reference radii.
-#[inline]
+#[inline(always)]
 pub fn stiffness(pair: &PairInfo, g: &ContactGeom) -> Stiffness {
     let (e1, e2) = (pair.mat1.young_modulus_pa * g.ref_radius1_m, pair.mat2.young_modulus_pa * g.ref_radius2_m);
     let kn = 2.0 * e1 * e2 / (e1 + e2);
@@ -131,7 +131,7 @@ impl ContactLaw for CohFrict {
         h.bonded
     }
 
-    #[inline]
+    #[inline(always)]
     fn compute(params: &Self::Params, pair: &PairInfo, g: &ContactGeom, h: &mut Self::History, _dt_s: f64) -> LawOutcome {
         let k = stiffness(pair, g);
         let (adh_n, adh_s) = if h.bonded { adhesions(pair, g) } else { (0.0, 0.0) };

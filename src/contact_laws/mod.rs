@@ -284,7 +284,7 @@ pub fn align_history<L: ContactLaw>(pc: Res<PairContacts>, wc: Res<WallContacts>
 }
 
 /// What a law knows about particles i and j (materials, masses, orientations).
-#[inline]
+#[inline(always)]
 pub(crate) fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: usize) -> PairInfo<'a> {
     let (a, b) = (c.material[i], c.material[j]);
     PairInfo {
@@ -303,7 +303,7 @@ pub(crate) fn pair_info<'a>(m: &'a Materials, c: &ParticleCache, i: usize, j: us
 }
 
 /// What a law knows about wall part `wall` and particle p.
-#[inline]
+#[inline(always)]
 pub(crate) fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, wall: u16, p: usize) -> PairInfo<'a> {
     let w = &walls.list[wall as usize];
     PairInfo {
@@ -321,20 +321,20 @@ pub(crate) fn wall_info<'a>(m: &'a Materials, walls: &Walls, c: &ParticleCache, 
     }
 }
 
-#[inline]
+#[inline(always)]
 fn body(c: &ParticleCache, i: usize) -> BodyKinematics {
     BodyKinematics { pos: c.pos[i], vel: c.vel[i], ang_vel: c.ang_vel[i], radius: c.radius[i] }
 }
 
 /// Full ScGeom of a particle pair from the narrow phase's normal and overlap (see [`crate::collision::geom`]).
-#[inline]
+#[inline(always)]
 pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, cp: &ContactPoint, touch: Touch, dt: f64) -> ContactGeom {
     let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
     sphere_sphere(&body(c, i), &body(c, j), cp.normal, cp.overlap_m, prev, dt)
 }
 
 /// Full ScGeom of a wall contact of particle `p`.
-#[inline]
+#[inline(always)]
 pub fn wall_geom(c: &ParticleCache, walls: &Walls, wall: u16, p: usize, cp: &ContactPoint, touch: Touch, dt: f64) -> ContactGeom {
     let w = &walls.list[wall as usize];
     let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
