@@ -207,46 +207,16 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
     }
     let r_max = radius.iter().cloned().fold(0.0, f64::max);
     let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin);
-    // Particles are visited in cell order, not index order: consecutive particles then share their
-    // neighbour cells, which stay in cache (in index order each particle's 9 rows of cells were a fresh,
-    // scattered read: 240 against ~100 ns a particle in the drum). Each particle's partners come out as
-    // one run sorted by j; the runs are then put in index order.
+    // Particles are visited in cell order over the grid's sorted copy (consecutive particles share their
+    // neighbour cells), each against its own cell's later particles and the 13 "forward" neighbour cells
+    // only, so every pair is tested once — half the candidates of a full 27-cell stencil with a `j > i`
+    // filter. The pairs then go into index order: a counting sort by the lower index, each run sorted.
     const CHUNK: usize = 256;
     let n = pos.len();
     let chunks: Vec<Vec<[u32; 2]>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|chunk| {
-            let mut out = Vec::with_capacity(CHUNK * 4);
-            let mut neigh: Vec<u32> = Vec::with_capacity(32);
-            for k in chunk * CHUNK..((chunk + 1) * CHUNK).min(n) {
-                let i = grid.items[k] as usize;
-                let xi = grid.sorted[k].0;
-                let ri = radius[i] + skin;
-                let [cx, cy, cz] = grid.coords(xi);
-                neigh.clear();
-                for z in cz.saturating_sub(1)..=(cz + 1).min(grid.dims[2] - 1) {
-                    for y in cy.saturating_sub(1)..=(cy + 1).min(grid.dims[1] - 1) {
-                        let row = (z * grid.dims[1] + y) * grid.dims[0];
-                        let x0 = cx.saturating_sub(1);
-                        let x1 = (cx + 1).min(grid.dims[0] - 1);
-                        let a = grid.cell_start[row + x0] as usize;
-                        let b = grid.cell_start[row + x1 + 1] as usize;
-                        for (&j, &(xj, rj)) in grid.items[a..b].iter().zip(&grid.sorted[a..b]) {
-                            let reach = ri + rj;
-                            // one branch, rarely taken: `j > i` alone would be a coin flip per candidate
-                            if ((j as usize) > i) & ((xj - xi).length_squared() < reach * reach) {
-                                neigh.push(j);
-                            }
-                        }
-                    }
-                }
-                neigh.sort_unstable();
-                out.extend(neigh.iter().map(|&j| [i as u32, j]));
-            }
-            out
-        })
+        .map(|chunk| search_chunk(&grid, skin, chunk * CHUNK..((chunk + 1) * CHUNK).min(n)))
         .collect();
-    // Counting sort of the runs by i.
     let mut start = vec![0u32; n + 1];
     for p in chunks.iter().flatten() {
         start[p[0] as usize + 1] += 1;
@@ -255,12 +225,55 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         start[i + 1] += start[i];
     }
     let mut pairs = vec![[0u32; 2]; start[n] as usize];
+    let mut at = start.clone();
     for p in chunks.into_iter().flatten() {
-        let at = &mut start[p[0] as usize];
-        pairs[*at as usize] = p;
-        *at += 1;
+        let k = &mut at[p[0] as usize];
+        pairs[*k as usize] = p;
+        *k += 1;
+    }
+    for i in 0..n {
+        pairs[start[i] as usize..start[i + 1] as usize].sort_unstable();
     }
     pairs
+}
+
+/// The pairs, as (lower, higher) index, that the particles at cell-order positions `ks` form with the later
+/// particles of their cell and with the particles of their 13 forward neighbour cells (see [`build_pairs`]).
+fn search_chunk(grid: &CellGrid, skin: f64, ks: std::ops::Range<usize>) -> Vec<[u32; 2]> {
+    let [d0, d1, d2] = grid.dims;
+    let row = |z: usize, y: usize| (z * d1 + y) * d0;
+    let mut out = Vec::with_capacity(ks.len() * 4);
+    for k in ks {
+        let i = grid.items[k];
+        let (xi, r_i) = grid.sorted[k];
+        let reach_i = r_i + skin;
+        let [cx, cy, cz] = grid.coords(xi);
+        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(d0 - 1));
+        let mut scan = |a: usize, b: usize| {
+            for (&j, &(xj, r_j)) in grid.items[a..b].iter().zip(&grid.sorted[a..b]) {
+                // the threshold as the lower index computes it, (r_lo + skin) + r_hi: the same bits from
+                // either side, so the list is the one an index-order search finds
+                let reach = if j > i { reach_i + r_j } else { (r_j + skin) + r_i };
+                if (xj - xi).length_squared() < reach * reach {
+                    out.push(if j > i { [i, j] } else { [j, i] });
+                }
+            }
+        };
+        // the rest of its own cell and the next cell of the row, which follows it in memory
+        let own = row(cz, cy);
+        scan(k + 1, grid.cell_start[own + x1 + 1] as usize);
+        if cy + 1 < d1 {
+            let r = row(cz, cy + 1);
+            scan(grid.cell_start[r + x0] as usize, grid.cell_start[r + x1 + 1] as usize);
+        }
+        if cz + 1 < d2 {
+            for y in cy.saturating_sub(1)..=(cy + 1).min(d1 - 1) {
+                let r = row(cz + 1, y);
+                scan(grid.cell_start[r + x0] as usize, grid.cell_start[r + x1 + 1] as usize);
+            }
+        }
+    }
+    out
 }
 
 /// For each new pair, the slot of the same pair in the old list, or [`NO_SLOT`] (both lists sorted).
