@@ -301,10 +301,9 @@ impl PairIncidence {
         for p in 0..n {
             start[p + 1] += start[p] + INCIDENCE_SLACK;
         }
-        self.items.clear();
-        self.items.resize(start[n] as usize, 0);
-        self.len.clear();
-        self.len.resize(n, 0);
+        // fresh, exact allocations (a cleared vector keeps the capacity of the largest list it ever held)
+        self.items = vec![0; start[n] as usize];
+        self.len = vec![0; n];
         for (e, &[i, j]) in pairs.iter().enumerate() {
             for (p, item) in [(j as usize, e as u32), (i as usize, e as u32 | BODY1)] {
                 self.items[start[p] as usize + self.len[p] as usize] = item;

@@ -119,13 +119,7 @@ const WALL_CHUNK: usize = 512;
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the
 /// law decides when they end), then gains the parts it newly touches.
-pub fn detect_wall_contacts(
-    walls: Res<Walls>,
-    list: Res<NeighborList>,
-    cache: Res<ParticleCache>,
-    mut wc: ResMut<WallContacts>,
-    mut spare: Local<WallContacts>,
-) {
+pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>) {
     let c = &*cache;
     let n = c.len();
     let old = &*wc;
@@ -171,19 +165,21 @@ pub fn detect_wall_contacts(
             out
         })
         .collect();
-    // Refill last step's spare arrays instead of allocating eight new ones every step.
+    // Exact allocations every step: refilling last step's arrays would keep the capacity of the largest list
+    // ever held (the settled bed's, several times the mixing bed's) for the whole run.
     let total: usize = chunks.iter().map(Vec::len).sum();
-    let mut next = std::mem::take(&mut *spare);
-    next.particle.clear();
-    next.wall.clear();
-    next.touch.clear();
-    next.contact.clear();
-    next.new_slots.clear();
-    next.remap.clear();
-    for v in [&mut next.force, &mut next.moment, &mut next.point] {
-        v.clear();
-        v.resize(total, DVec3::ZERO);
-    }
+    let mut next = WallContacts {
+        start: Vec::new(),
+        particle: Vec::with_capacity(total),
+        wall: Vec::with_capacity(total),
+        touch: Vec::with_capacity(total),
+        contact: Vec::with_capacity(total),
+        force: vec![DVec3::ZERO; total],
+        moment: vec![DVec3::ZERO; total],
+        point: vec![DVec3::ZERO; total],
+        new_slots: Vec::new(),
+        remap: Vec::with_capacity(total),
+    };
     for (p, w, touch, cp, before) in chunks.into_iter().flatten() {
         if touch == Touch::New {
             next.new_slots.push(next.particle.len() as u32);
@@ -195,5 +191,5 @@ pub fn detect_wall_contacts(
         next.remap.push(before);
     }
     next.index_by_particle(n);
-    *spare = std::mem::replace(&mut *wc, next);
+    *wc = next;
 }
