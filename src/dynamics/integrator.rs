@@ -1,7 +1,8 @@
 //! Force reduction and Yade's leapfrog (NewtonIntegrator, PHYSICS.md §5).
 //!
-//! For each particle, in parallel, with a fixed summation order (its pair slots ascending, then its
-//! wall contacts in list order), so the result does not depend on the thread count:
+//! For each particle, in parallel, with a fixed summation order (its pair entries by partner, from
+//! [`crate::collision::PairIncidence`], then its wall contacts in list order), so the result does not
+//! depend on the thread count:
 //! - F = Σ contact forces, T = Σ (c − x) × f + moments;
 //! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
 //!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
