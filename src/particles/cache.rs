@@ -109,8 +109,7 @@ pub fn gather_particles(
         c.kinematic[k] = kin;
     };
     // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
-    // table (a few µs for the drum, against ~20 for a per-entity `Changed` filter) and re-read all of them
-    // when any changed.
+    // table as slices, and re-read all of them when any changed.
     // (A query that cannot be read by table — a component moved to sparse-set storage — re-reads every step.)
     let changed = prop_ticks.contiguous_iter().map_or(true, |ticks| {
         ticks
