@@ -231,7 +231,7 @@ pub struct PairIncidence {
     pub items: Vec<u32>,
     /// Entries `0..covered` are indexed; `None`: the index must be built.
     covered: Option<usize>,
-    /// Number of builds (for tests and the memory census).
+    /// Number of builds (for tests).
     pub builds: u64,
 }
 

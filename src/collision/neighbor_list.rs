@@ -167,11 +167,9 @@ impl CellGrid {
         let ncell = dims[0] * dims[1] * dims[2];
         let cell_of: Vec<u32> = pos
             .iter()
-            .map(|p| {
-                let c = ((*p - lo) * inv_cell).as_uvec3();
-                ((c.z as usize).min(dims[2] - 1) * dims[1] * dims[0]
-                    + (c.y as usize).min(dims[1] - 1) * dims[0]
-                    + (c.x as usize).min(dims[0] - 1)) as u32
+            .map(|&p| {
+                let [x, y, z] = cell_coords(p, lo, inv_cell, dims);
+                ((z * dims[1] + y) * dims[0] + x) as u32
             })
             .collect();
         let mut cell_start = vec![0u32; ncell + 1];
@@ -194,10 +192,18 @@ impl CellGrid {
         Self { origin: lo, inv_cell, dims, cell_start, items, sorted }
     }
 
+    /// The cell of a position, as the grid sorted the particles (the pair search relies on a particle's
+    /// own cell range containing it).
     fn coords(&self, p: DVec3) -> [usize; 3] {
-        let c = ((p - self.origin) * self.inv_cell).as_uvec3();
-        [(c.x as usize).min(self.dims[0] - 1), (c.y as usize).min(self.dims[1] - 1), (c.z as usize).min(self.dims[2] - 1)]
+        cell_coords(p, self.origin, self.inv_cell, self.dims)
     }
+}
+
+/// Cell (x, y, z) of position `p` on a grid from `origin` with 1/cell size `inv_cell`, clamped to `dims`.
+#[inline]
+fn cell_coords(p: DVec3, origin: DVec3, inv_cell: f64, dims: [usize; 3]) -> [usize; 3] {
+    let c = ((p - origin) * inv_cell).as_uvec3();
+    [(c.x as usize).min(dims[0] - 1), (c.y as usize).min(dims[1] - 1), (c.z as usize).min(dims[2] - 1)]
 }
 
 /// All pairs closer than r_i + r_j + skin, sorted by (i, j).

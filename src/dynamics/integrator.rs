@@ -50,13 +50,7 @@ pub fn cundall_damp(acc: DVec3, vel: DVec3, dt: f64, lambda: f64) -> DVec3 {
 #[inline]
 pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     let h2 = 0.25 * w2 * dt * dt;
-    let (sin_over_w, c) = if h2 < SERIES_LIMIT {
-        rotation_series(h2, dt)
-    } else {
-        let wn = w2.sqrt();
-        let (s, c) = (0.5 * wn * dt).sin_cos();
-        (s / wn, c)
-    };
+    let (sin_over_w, c) = if h2 < SERIES_LIMIT { rotation_series(h2, dt) } else { rotation_exact(w2, dt) };
     let a = w * sin_over_w;
     DQuat::from_xyzw(a.x, a.y, a.z, c)
 }
@@ -154,10 +148,7 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
     }
     for l in 0..n {
         if h2[l] >= SERIES_LIMIT {
-            let wn = w2[l].sqrt();
-            let (sn, c) = (0.5 * wn * dt).sin_cos();
-            sin_over_w[l] = sn / wn;
-            cos_h[l] = c;
+            (sin_over_w[l], cos_h[l]) = rotation_exact(w2[l], dt);
         }
     }
     let mut qn = [[0.0; L]; 4];
@@ -195,6 +186,14 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
 
 /// Below this h² = (|ω|dt/2)² the rotation's half-angle sine and cosine come from their series.
 const SERIES_LIMIT: f64 = 1e-4;
+
+/// sin(h)/|ω| and cos h from `sin_cos`, for angles beyond the series (see [`step_rotation`]).
+#[inline]
+fn rotation_exact(w2: f64, dt: f64) -> (f64, f64) {
+    let wn = w2.sqrt();
+    let (s, c) = (0.5 * wn * dt).sin_cos();
+    (s / wn, c)
+}
 
 /// sin(h)/|ω| and cos h from their Taylor series in h² (see [`step_rotation`]).
 #[inline(always)]
