@@ -56,6 +56,7 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(StepControl::new(c.dt_s, c.gravity_m_s2));
         w.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: false });
         w.insert_resource(ParticleCache::default());
+        w.insert_resource(crate::particles::cache::ScatteredAt::default());
         w.insert_resource(NeighborList::with_skin(0.0));
         w.insert_resource(SkinFactor(c.skin_factor));
         w.insert_resource(SpawnCounts::default());

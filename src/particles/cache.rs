@@ -5,11 +5,17 @@
 //! [`scatter_particles`] writes it back to the components at the end of the step, so no second copy
 //! survives a step.
 //!
+//! A gather copies the state only when something other than the scatter wrote it since (a plugin, a
+//! snapshot restore, new particles): [`ScatteredAt`] keeps the tick of the last scatter, and the change
+//! ticks of the state components tell whether any was written after it. In a plain run the components
+//! hold exactly what the cache holds after the scatter, so the copy would change nothing.
+//!
 //! The reduced contact force and torque of a step are not state (the next step recomputes them); they
 //! live here only, not in components, and are what outputs and tests read (Yade's `O.forces`).
 
 use bevy_ecs::change_detection::{ContiguousRef, Tick};
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemChangeTick;
 use glam::{DQuat, DVec3};
 
 use super::components::*;
@@ -66,6 +72,10 @@ impl ParticleCache {
     }
 }
 
+/// The tick at which [`scatter_particles`] last wrote the state components; None before the first.
+#[derive(Resource, Default, Debug, Clone, Copy)]
+pub struct ScatteredAt(pub Option<Tick>);
+
 /// The per-step state [`gather_particles`] reads.
 pub type GatherQuery<'a> = (&'a ParticleIndex, &'a Position, &'a Velocity, &'a AngularVelocity, &'a Orientation);
 
@@ -75,13 +85,34 @@ pub type PropertyQuery<'a> = (&'a ParticleIndex, &'a Radius, &'a Mass, &'a Inert
 /// The change ticks of the properties: a particle whose properties changed since the last gather (or a new one).
 pub type PropertyTicks<'a> = (Ref<'a, Radius>, Ref<'a, Mass>, Ref<'a, Inertia>, Ref<'a, MaterialId>, Ref<'a, ParticleIndex>);
 
-/// True when some component of the table slice changed since the system last ran.
-/// `Tick::is_newer_than` for the youngest tick of the slice: a branch-free minimum the compiler vectorises.
-fn any_changed<T>(r: &ContiguousRef<T>) -> bool {
+/// The change ticks of the state, to tell whether anything but the scatter wrote it.
+pub type StateTicks<'a> = (Ref<'a, Position>, Ref<'a, Velocity>, Ref<'a, AngularVelocity>, Ref<'a, Orientation>);
+
+/// True when some component of the table slice changed after tick `since`: `Tick::is_newer_than` for the
+/// youngest tick of the slice, as a branch-free minimum of ages that the compiler vectorises.
+fn changed_after<T>(r: &ContiguousRef<T>, since: Tick) -> bool {
     let this = r.this_run_tick().get();
-    let since_system = this.wrapping_sub(r.last_run_tick().get()).min(Tick::MAX.get());
+    let since_age = this.wrapping_sub(since.get()).min(Tick::MAX.get());
     let youngest = r.changed_ticks_slice().iter().map(|t| this.wrapping_sub(t.get())).min().unwrap_or(u32::MAX);
-    youngest.min(Tick::MAX.get()) < since_system
+    youngest.min(Tick::MAX.get()) < since_age
+}
+
+/// True when some component of the table slice changed since the system last ran.
+fn any_changed<T>(r: &ContiguousRef<T>) -> bool {
+    changed_after(r, r.last_run_tick())
+}
+
+/// True when nothing but the last scatter wrote the state components or the cache since it ran, so the
+/// cache already holds the components' values. False when it cannot tell (no scatter yet, a table not
+/// readable as slices).
+fn cache_is_current(scattered: Option<Tick>, cache_changed: Tick, this_run: Tick, state_ticks: &Query<StateTicks, With<Particle>>) -> bool {
+    let Some(at) = scattered else { return false };
+    if cache_changed.is_newer_than(at, this_run) {
+        return false; // the cache was written after the scatter (outside the step's integrator)
+    }
+    state_ticks.contiguous_iter().is_ok_and(|mut tables| {
+        !tables.any(|(x, v, w, o)| changed_after(&x, at) || changed_after(&v, at) || changed_after(&w, at) || changed_after(&o, at))
+    })
 }
 
 /// Copy particle components into [`ParticleCache`] (set `Gather`).
@@ -90,12 +121,16 @@ pub fn gather_particles(
     q: Query<GatherQuery, With<Particle>>,
     props: Query<PropertyQuery, With<Particle>>,
     prop_ticks: Query<PropertyTicks, With<Particle>>,
+    state_ticks: Query<StateTicks, With<Particle>>,
+    scattered: Res<ScatteredAt>,
+    ticks: SystemChangeTick,
     kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
     mut kinematic_removed: RemovedComponents<Kinematic>,
 ) {
     let n = q.iter().len();
     let kinematic_flip = !kinematic_changed.is_empty() || kinematic_removed.read().next().is_some();
     let resized = cache.len() != n || kinematic_flip;
+    let current = !resized && cache_is_current(scattered.0, cache.last_changed(), ticks.this_run(), &state_ticks);
     if resized {
         cache.resize(n);
     }
@@ -118,6 +153,9 @@ pub fn gather_particles(
     });
     if resized || changed {
         props.iter().for_each(|p| write(c, p));
+    }
+    if current && !changed {
+        return; // the state is what the last scatter wrote: nothing to copy
     }
     // Table by table: the components come as slices (bevy's contiguous access), and a table whose
     // particles have consecutive indices — the usual case, as particles are spawned in index order — is a
@@ -170,7 +208,13 @@ fn copy_in<S, T>(dst: &mut [T], src: &[S], f: impl Fn(&S) -> T) {
 pub type ScatterQuery<'a> = (&'a ParticleIndex, &'a mut Position, &'a mut Velocity, &'a mut AngularVelocity, &'a mut Orientation);
 
 /// Write the integrated state back to the components (set `Scatter`).
-pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>) {
+pub fn scatter_particles(
+    cache: Res<ParticleCache>,
+    mut q: Query<ScatterQuery, With<Particle>>,
+    mut scattered: ResMut<ScatteredAt>,
+    ticks: SystemChangeTick,
+) {
+    scattered.0 = Some(ticks.this_run());
     let c = &*cache;
     let Ok(tables) = q.contiguous_iter_mut() else {
         // not readable by table (sparse-set storage): entity by entity
@@ -234,6 +278,7 @@ mod tests {
     fn gather_follows_indices_and_changed_properties_and_scatter_writes_back() {
         let mut world = World::new();
         world.insert_resource(ParticleCache::default());
+        world.insert_resource(ScatteredAt::default());
         // indices out of spawn order in the dynamic table, one kinematic particle in a table of its own
         let ids: Vec<Entity> = [(3, false), (0, false), (2, true), (1, false)].iter().map(|&(k, kin)| spawn(&mut world, k, kin)).collect();
         let mut gather = bevy_ecs::schedule::Schedule::default();
@@ -263,5 +308,20 @@ mod tests {
         assert_eq!(world.get::<Position>(ids[2]).unwrap().0, DVec3::splat(7.0));
         assert_eq!(world.get::<Orientation>(ids[3]).unwrap().0, DQuat::from_rotation_z(0.5));
         assert_eq!(world.get::<Position>(ids[0]).unwrap().0, DVec3::new(3.0, 0.0, 0.0));
+        // after a scatter, with nothing else written, a gather copies nothing: a value planted in the
+        // cache without change detection survives it
+        world.resource_mut::<ParticleCache>().bypass_change_detection().vel[0] = DVec3::splat(-5.0);
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().vel[0], DVec3::splat(-5.0));
+        // a component written after the scatter is picked up (with every other particle's state)
+        world.get_mut::<Velocity>(ids[3]).unwrap().0 = DVec3::X;
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().vel[1], DVec3::X);
+        assert_eq!(world.resource::<ParticleCache>().vel[0], DVec3::ZERO);
+        // so is a cache written (with change detection) after the scatter: the components win
+        scatter.run(&mut world);
+        world.resource_mut::<ParticleCache>().pos[0] = DVec3::splat(9.0);
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().pos[0], DVec3::ZERO);
     }
 }
