@@ -16,7 +16,9 @@ use crate::geometry::Agitator;
 use crate::particles::{AngularVelocity, Orientation, ParticleIndex, Position, Velocity};
 use crate::sim::Sim;
 
-/// Version of the snapshot layout; bump it when the layout or the physics that produced it changes.
+/// Version of the snapshot layout; bump it when the layout or the physics that produced it changes, the order
+/// of its floating-point operations included: it keys the bed and run caches, which must not hand a newer
+/// engine the results of another realization.
 pub const SNAPSHOT_FORMAT: u32 = 4;
 
 /// One particle's dynamic state.
