@@ -79,7 +79,9 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
         let dist = dist2.sqrt();
         Some((d / dist, rsum - dist))
     };
-    (&pc.pair, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(1024).for_each(|(pair, touch, contact)| {
+    // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
+    // to take, instead of the caller running both halves (2-thread Forces 154–176 µs against 194–220).
+    (&pc.pair, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(256).for_each(|(pair, touch, contact)| {
         let existing = touch.is_real();
         let Some((normal, overlap_m)) = touching(pair, existing) else { return };
         let normal_prev = if existing { contact.normal } else { normal };
@@ -94,7 +96,7 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     let fresh: Vec<(u32, ContactPoint)> = (&list.pairs, &pc.of_slot)
         .into_par_iter()
         .enumerate()
-        .with_min_len(1024)
+        .with_min_len(256)
         .filter_map(|(slot, (pair, &e))| {
             if e != NO_ENTRY {
                 return None;

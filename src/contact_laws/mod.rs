@@ -370,7 +370,7 @@ pub fn apply_contact_law<L: ContactLaw>(
     let worst_pair = (&pc.pair, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.out)
         .into_par_iter()
         .enumerate()
-        .with_min_len(1024)
+        .with_min_len(256) // small tasks, for a late-waking worker (see `detect_pair_contacts`)
         .filter_map(|(slot, (pair, touch, cp, h, out))| {
             if *touch == Touch::None {
                 return None;
