@@ -328,8 +328,76 @@ impl PairIncidence {
     }
 }
 
+/// `v[k] ← v[from[k]]` for every k, then `v` cut to `from.len()` and its capacity set to `room`: a Verlet
+/// rebuild's reordering of a per-contact array, done in place. `from` holds distinct indices of `v`.
+///
+/// A copy into a new array would hold the old and the new array at once, and a large run's peak memory is
+/// that moment (the law history, ~86 B per contact, is the largest). Here the extra memory is one `u32`
+/// per old element: `dest[e]`, where element e goes. Each chain is followed from an element to the slot it
+/// fills, carrying the element it displaces, until the displaced one is not wanted (dropped, or the stale
+/// copy a chain's start left behind).
+pub fn gather_in_place<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
+    const NONE: u32 = u32::MAX;
+    let mut dest = vec![NONE; v.len()];
+    for (k, &e) in from.iter().enumerate() {
+        debug_assert_eq!(dest[e as usize], NONE, "gather_in_place: index {e} listed twice");
+        dest[e as usize] = k as u32;
+    }
+    for start in 0..v.len() {
+        let mut to = std::mem::replace(&mut dest[start], NONE);
+        if to == NONE || to as usize == start {
+            continue; // dropped, already moved, or in place
+        }
+        let mut carried = v[start];
+        loop {
+            let displaced = std::mem::replace(&mut v[to as usize], carried);
+            let next = std::mem::replace(&mut dest[to as usize], NONE);
+            if next == NONE {
+                break;
+            }
+            (carried, to) = (displaced, next);
+        }
+    }
+    v.truncate(from.len());
+    if v.capacity() > room {
+        v.shrink_to(room);
+    } else {
+        v.reserve_exact(room - v.len());
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    /// The in-place gather gives what a copy gives, for permutations with dropped elements, cycles,
+    /// fixed points and chains, and sets the capacity.
+    #[test]
+    fn gather_in_place_matches_a_copy() {
+        let mut seed = 12345u64;
+        let mut rand = |n: usize| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as usize) % n.max(1)
+        };
+        for case in 0..200 {
+            let n = case % 37;
+            let v: Vec<u64> = (0..n as u64).map(|x| 1000 + x).collect();
+            // a random subset of the indices in a random order
+            let mut idx: Vec<u32> = (0..n as u32).collect();
+            for k in (1..n).rev() {
+                idx.swap(k, rand(k + 1));
+            }
+            idx.truncate(rand(n + 1));
+            if case % 5 == 0 {
+                idx.sort_unstable(); // the monotone case
+            }
+            let copy: Vec<u64> = idx.iter().map(|&e| v[e as usize]).collect();
+            let mut w = v.clone();
+            let room = idx.len() + 3;
+            super::gather_in_place(&mut w, &idx, room);
+            assert_eq!(w, copy, "case {case}: from = {idx:?}");
+            assert!(w.capacity() >= room, "case {case}: capacity {} < room {room}", w.capacity());
+        }
+    }
+
     use super::*;
 
     /// Particle p's entries ordered by partner, from scratch (what the reduction must visit).

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use glam::DVec3;
 
-use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, Touch, WallContacts};
+use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, Touch, WallContacts, gather_in_place};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
@@ -34,18 +34,12 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
         }
     }
     let old_real = pc.count_real();
-    // 2. move the arrays one at a time (a large run's peak memory is the steady state plus the
-    // largest one of them, not plus all)
-    fn gather<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
-        let mut next = Vec::with_capacity(room);
-        next.extend(from.iter().map(|&e| v[e as usize]));
-        *v = next;
-    }
-    gather(&mut pc.pair, &from, room);
-    gather(&mut pc.touch, &from, room);
-    gather(&mut pc.held, &from, room);
-    gather(&mut pc.contact, &from, room);
-    gather(&mut pc.out, &from, room);
+    // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak)
+    gather_in_place(&mut pc.pair, &from, room);
+    gather_in_place(&mut pc.touch, &from, room);
+    gather_in_place(&mut pc.held, &from, room);
+    gather_in_place(&mut pc.contact, &from, room);
+    gather_in_place(&mut pc.out, &from, room);
     pc.of_slot = of_slot;
     pc.incidence.invalidate();
     let new_real = pc.count_real();

@@ -223,7 +223,7 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         .into_par_iter()
         .map(|chunk| search_chunk(&grid, skin, chunk * CHUNK..((chunk + 1) * CHUNK).min(n)))
         .collect();
-    // the grid (~40 B per particle) is done with: a large run's peak is the rebuild's, so free it first
+    // the grid (~40 B per particle) is done with: free it before the sort's arrays are allocated
     drop(grid);
     let mut start = vec![0u32; n + 1];
     for p in chunks.iter().flatten() {

@@ -266,9 +266,12 @@ impl LawRegistry {
 /// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
 pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<ContactHistory<L>>) {
     let Some(remap) = &pc.remap else { return };
-    let mut next = Vec::with_capacity(remap.capacity());
-    next.extend(remap.iter().map(|&o| hist.pair.get(o as usize).copied().unwrap_or_default()));
-    hist.pair = next;
+    // entries the history does not cover yet get the default, as on `align_history`
+    let covered = remap.iter().map(|&o| o as usize + 1).max().unwrap_or(0);
+    if hist.pair.len() < covered {
+        hist.pair.resize(covered, L::History::default());
+    }
+    crate::collision::contacts::gather_in_place(&mut hist.pair, remap, remap.capacity());
 }
 
 /// Keep law history aligned with the contact lists the detection changed (set `NarrowPhase`): appended
