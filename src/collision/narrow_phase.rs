@@ -85,25 +85,31 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
     // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
     assert_eq!(pc.of_slot.len(), list.pairs.len(), "PairContacts::of_slot is not aligned with the Verlet list");
-    // rayon's collect keeps the sequential order, so entries are appended in slot order whatever the
-    // thread count
-    let fresh: Vec<(u32, ContactPoint)> = (&list.pairs, &pc.of_slot)
+    // Chunks of slots, each a (mostly empty) vector, concatenated in chunk order: entries are appended in
+    // slot order whatever the thread count. (A filtered rayon collect over the slots cost more.)
+    const FRESH_CHUNK: usize = 1024;
+    let fresh: Vec<Vec<(u32, ContactPoint)>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
         .into_par_iter()
         .enumerate()
-        .with_min_len(256)
-        .filter_map(|(slot, (pair, &e))| {
-            if e != NO_ENTRY {
-                return None;
+        .map(|(chunk, (pairs, of_slot))| {
+            let mut out = Vec::new();
+            for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
+                if e != NO_ENTRY {
+                    continue;
+                }
+                if let Some((normal, overlap_m)) = touching(pair, false) {
+                    out.push(((chunk * FRESH_CHUNK + k) as u32, ContactPoint { normal, normal_prev: normal, overlap_m }));
+                }
             }
-            let (normal, overlap_m) = touching(pair, false)?;
-            Some((slot as u32, ContactPoint { normal, normal_prev: normal, overlap_m }))
+            out
         })
         .collect();
-    for (slot, cp) in fresh {
+    for (slot, cp) in fresh.into_iter().flatten() {
         let e = pc.push(list.pairs[slot as usize], Touch::New, cp);
         pc.of_slot[slot as usize] = e;
     }
-    pc.new_slots = pc.touch.par_iter().enumerate().with_min_len(4096).filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
+    // A plain loop: rayon's collect of a filtered iterator took ~28 µs a drum step for ~3600 one-byte flags.
+    pc.new_slots = pc.touch.iter().enumerate().filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
 }
 
 /// One wall contact as the detection builds it: (particle, wall part, touch, geometry, index before).
