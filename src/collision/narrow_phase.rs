@@ -35,11 +35,19 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
     }
     let old_real = pc.count_real();
     // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak)
-    gather_in_place(&mut pc.pair, &from, room);
-    gather_in_place(&mut pc.touch, &from, room);
-    gather_in_place(&mut pc.held, &from, room);
-    gather_in_place(&mut pc.contact, &from, room);
-    gather_in_place(&mut pc.out, &from, room);
+    // (two halves side by side: this is serial work of every rebuild)
+    let (pair, touch, held, contact, out) = (&mut pc.pair, &mut pc.touch, &mut pc.held, &mut pc.contact, &mut pc.out);
+    rayon::join(
+        || {
+            gather_in_place(pair, &from, room);
+            gather_in_place(touch, &from, room);
+            gather_in_place(held, &from, room);
+        },
+        || {
+            gather_in_place(contact, &from, room);
+            gather_in_place(out, &from, room);
+        },
+    );
     pc.of_slot = of_slot;
     pc.incidence.invalidate();
     let new_real = pc.count_real();

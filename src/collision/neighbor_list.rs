@@ -61,8 +61,15 @@ impl NeighborList {
             return true;
         }
         let limit2 = (0.5 * self.skin_m).powi(2);
-        // `any` may stop early in any order; its answer does not depend on the order.
-        pos.par_iter().zip(self.pos_at_build.par_iter()).with_min_len(1024).any(|(a, b)| (*a - *b).length_squared() > limit2)
+        // The largest squared displacement, by chunks of 4096 (the drum is one chunk: no parallel region, which
+        // cost more than the scan — 13 µs a step at 2 threads with rayon's `any`, against ~6 at 1). f64::max
+        // skips a NaN as `>` does, so the answer is `any(d² > limit²)`'s.
+        const CHUNK: usize = 4096;
+        let moved2 = (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
+            .into_par_iter()
+            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| (*a - *b).length_squared()).fold(0.0, f64::max))
+            .reduce(|| 0.0, f64::max);
+        moved2 > limit2
     }
 
     /// Rebuild from the current positions and radii.
@@ -239,9 +246,8 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         pairs[*k as usize] = p;
         *k += 1;
     }
-    for i in 0..n {
-        pairs[start[i] as usize..start[i + 1] as usize].sort_unstable();
-    }
+    // each lower index's run (a few pairs) in order; runs are independent, so they sort side by side
+    pairs.par_chunk_by_mut(|a, b| a[0] == b[0]).for_each(|run| run.sort_unstable());
     pairs
 }
 
