@@ -15,7 +15,7 @@
 
 use bevy_ecs::change_detection::{ContiguousRef, Tick};
 use bevy_ecs::prelude::*;
-use bevy_ecs::system::SystemChangeTick;
+use bevy_ecs::system::{SystemChangeTick, SystemParam};
 use glam::{DQuat, DVec3};
 
 use super::components::*;
@@ -102,17 +102,28 @@ fn any_changed<T>(r: &ContiguousRef<T>) -> bool {
     changed_after(r, r.last_run_tick())
 }
 
-/// True when nothing but the last scatter wrote the state components or the cache since it ran, so the
-/// cache already holds the components' values. False when it cannot tell (no scatter yet, a table not
-/// readable as slices).
-fn cache_is_current(scattered: Option<Tick>, cache_changed: Tick, this_run: Tick, state_ticks: &Query<StateTicks, With<Particle>>) -> bool {
-    let Some(at) = scattered else { return false };
-    if cache_changed.is_newer_than(at, this_run) {
-        return false; // the cache was written after the scatter (outside the step's integrator)
+/// What a gather needs to tell whether the cache already holds the state: the last scatter's tick, the
+/// state components' change ticks, this run's tick.
+#[derive(SystemParam)]
+pub struct ScatterCheck<'w, 's> {
+    scattered: Res<'w, ScatteredAt>,
+    state_ticks: Query<'w, 's, StateTicks<'static>, With<Particle>>,
+    ticks: SystemChangeTick,
+}
+
+impl ScatterCheck<'_, '_> {
+    /// True when nothing but the last scatter wrote the state components or the cache (last changed at
+    /// `cache_changed`) since it ran, so the cache already holds the components' values. False when it
+    /// cannot tell (no scatter yet, a table not readable as slices).
+    fn cache_is_current(&self, cache_changed: Tick) -> bool {
+        let Some(at) = self.scattered.0 else { return false };
+        if cache_changed.is_newer_than(at, self.ticks.this_run()) {
+            return false; // the cache was written after the scatter (outside the step's integrator)
+        }
+        self.state_ticks.contiguous_iter().is_ok_and(|mut tables| {
+            !tables.any(|(x, v, w, o)| changed_after(&x, at) || changed_after(&v, at) || changed_after(&w, at) || changed_after(&o, at))
+        })
     }
-    state_ticks.contiguous_iter().is_ok_and(|mut tables| {
-        !tables.any(|(x, v, w, o)| changed_after(&x, at) || changed_after(&v, at) || changed_after(&w, at) || changed_after(&o, at))
-    })
 }
 
 /// Copy particle components into [`ParticleCache`] (set `Gather`).
@@ -121,16 +132,14 @@ pub fn gather_particles(
     q: Query<GatherQuery, With<Particle>>,
     props: Query<PropertyQuery, With<Particle>>,
     prop_ticks: Query<PropertyTicks, With<Particle>>,
-    state_ticks: Query<StateTicks, With<Particle>>,
-    scattered: Res<ScatteredAt>,
-    ticks: SystemChangeTick,
+    scatter: ScatterCheck,
     kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
     mut kinematic_removed: RemovedComponents<Kinematic>,
 ) {
     let n = q.iter().len();
     let kinematic_flip = !kinematic_changed.is_empty() || kinematic_removed.read().next().is_some();
     let resized = cache.len() != n || kinematic_flip;
-    let current = !resized && cache_is_current(scattered.0, cache.last_changed(), ticks.this_run(), &state_ticks);
+    let current = !resized && scatter.cache_is_current(cache.last_changed());
     if resized {
         cache.resize(n);
     }
