@@ -82,7 +82,8 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
         Some((d / dist, rsum - dist))
     };
     // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
-    // to take, instead of the caller running both halves (2-thread Forces 154–176 µs against 194–220).
+    // to take, instead of the caller running both halves (measured with the same change in the law pass:
+    // 2-thread drum bench 6.41–7.05 M particle-steps/s against 5.45–6.56 M).
     (&pc.pair, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(256).for_each(|(pair, touch, contact)| {
         let existing = touch.is_real();
         let Some((normal, overlap_m)) = touching(pair, existing) else { return };

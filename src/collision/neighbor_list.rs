@@ -239,10 +239,11 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
     for i in 0..n {
         start[i + 1] += start[i];
     }
+    // `start[i]` serves as index i's fill cursor (the run bounds are not needed again: the runs are found
+    // by their lower index below)
     let mut pairs = vec![[0u32; 2]; start[n] as usize];
-    let mut at = start.clone();
     for p in chunks.into_iter().flatten() {
-        let k = &mut at[p[0] as usize];
+        let k = &mut start[p[0] as usize];
         pairs[*k as usize] = p;
         *k += 1;
     }
