@@ -127,28 +127,40 @@ impl Sim {
 
     /// Spawn a sphere; mass 4/3 π r³ ρ and inertia 2/5 m r² from its material. Returns its entity.
     pub fn spawn_particle(&mut self, p: ParticleInit) -> Entity {
-        let density = self.world.resource::<Materials>().list[p.material as usize].density_kg_m3;
-        let index = {
+        self.spawn_particles(std::slice::from_ref(&p))[0]
+    }
+
+    /// Spawn spheres in order, as [`Sim::spawn_particle`] does one by one, with the ECS storage sized for
+    /// all of them at once: tables grown one spawn at a time end with up to twice the capacity they need
+    /// (2¹⁸ rows for 2.5·10⁵ grains, ~15 B per grain of slack).
+    pub fn spawn_particles(&mut self, ps: &[ParticleInit]) -> Vec<Entity> {
+        let first = {
             let mut n = self.world.resource_mut::<SpawnCounts>();
-            n.particles += 1;
-            n.particles - 1
+            n.particles += ps.len() as u32;
+            n.particles - ps.len() as u32
         };
-        let m = sphere_mass(p.radius_m, density);
-        let mut e = self.world.spawn((
-            Particle,
-            ParticleIndex(index),
-            Position(p.pos),
-            Velocity(p.vel),
-            AngularVelocity(p.ang_vel),
-            Radius(p.radius_m),
-            Mass(m),
-            Inertia(0.4 * m * p.radius_m * p.radius_m),
-            MaterialId(p.material),
-        ));
-        if p.kinematic {
-            e.insert(Kinematic);
+        let materials = self.world.resource::<Materials>().list.clone();
+        let bundles = ps.iter().zip(first..).map(|(p, index)| {
+            let m = sphere_mass(p.radius_m, materials[p.material as usize].density_kg_m3);
+            (
+                Particle,
+                ParticleIndex(index),
+                Position(p.pos),
+                Velocity(p.vel),
+                AngularVelocity(p.ang_vel),
+                Radius(p.radius_m),
+                Mass(m),
+                Inertia(0.4 * m * p.radius_m * p.radius_m),
+                MaterialId(p.material),
+            )
+        });
+        let ids: Vec<Entity> = self.world.spawn_batch(bundles).collect();
+        for (&id, p) in ids.iter().zip(ps) {
+            if p.kinematic {
+                self.world.entity_mut(id).insert(Kinematic);
+            }
         }
-        e.id()
+        ids
     }
 
     /// Spawn a static wall part (world-frame shape).

@@ -96,3 +96,58 @@ fn linear_dashpot_head_on_collision_has_the_analytic_restitution() {
         assert_close(&format!("restitution {e}"), e_measured, e, 2e-3, 0.0);
     }
 }
+
+/// `coh_frict`'s history layout without the reference orientation (`CohFrictNoMoments`) gives the same bits
+/// as the full layout on materials without `moment_law`: a bonded 3×3×2 block, thrown apart hard enough to
+/// break bonds, make and end contacts, 3000 steps. The registry gives that layout exactly when no material
+/// has `moment_law`.
+#[test]
+fn coh_frict_without_moments_keeps_the_bits_and_the_registry_picks_it_only_without_moment_law() {
+    use grist::contact_laws::coh_frict::{CohFrictNoMoments, CohFrictParams};
+    use grist::contact_laws::{ContactHistory, ContactLaw, LawRegistry};
+
+    fn run<L: ContactLaw<Params = CohFrictParams>>() -> Vec<[f64; 13]> {
+        let mut sim = sim_with_law::<L>(CohFrictParams::default(), 1e-5, DVec3::new(0.0, 0.0, -9.81));
+        for k in 0..18 {
+            let (x, y, z) = ((k % 3) as f64, (k / 3 % 3) as f64, (k / 9) as f64);
+            // touching neighbours: spacing a little under 2R
+            sim.spawn_particle(ParticleInit::at(DVec3::new(x, y, z) * (2.0 * R - 2e-6), R, 0));
+        }
+        sim.prepare().unwrap();
+        sim.world.insert_resource(Phase::ActivateCohesion { bond_new_contacts: false });
+        sim.step().unwrap();
+        sim.world.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: false });
+        for k in 0..18u32 {
+            let s = k as f64;
+            let v = DVec3::new((s * 1.7).sin(), (s * 2.3).cos(), (s * 0.9).sin()) * 0.8;
+            let w = DVec3::new((s * 0.4).cos(), (s * 1.1).sin(), (s * 3.1).cos()) * 200.0;
+            sim.set_particle_velocity(k, v, w);
+        }
+        sim.run_steps(3000).unwrap();
+        let c = sim.world.resource::<grist::particles::ParticleCache>();
+        (0..c.len())
+            .map(|p| {
+                let (x, v, w, q) = (c.pos[p], c.vel[p], c.ang_vel[p], c.ori[p]);
+                [x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z, q.x, q.y, q.z, q.w]
+            })
+            .collect()
+    }
+    let (full, lean) = (run::<CohFrict>(), run::<CohFrictNoMoments>());
+    let moved = full.iter().map(|s| (s[3] * s[3] + s[4] * s[4] + s[5] * s[5]).sqrt()).fold(0.0, f64::max);
+    assert!(moved > 0.1, "the block must still be moving (max speed {moved} m/s)");
+    let bits = |v: &Vec<[f64; 13]>| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
+    assert_eq!(bits(&full), bits(&lean), "the two layouts must give the same state, bit for bit");
+
+    let factory = LawRegistry::default().get("coh_frict").expect("coh_frict is registered");
+    let no_params = ron::Value::Map(ron::Map::new());
+    for moment_law in [false, true] {
+        let mut grain = millet();
+        grain.moment_law = moment_law;
+        let materials = grist::materials::Materials::new(vec![grain, steel()]);
+        let plugin = factory(&no_params, &materials).unwrap();
+        let mut sim = grist::Sim::new();
+        sim.add_plugin(plugin.as_ref());
+        assert_eq!(sim.world.contains_resource::<ContactHistory<CohFrictNoMoments>>(), !moment_law, "moment_law {moment_law}");
+        assert_eq!(sim.world.contains_resource::<ContactHistory<CohFrict>>(), moment_law, "moment_law {moment_law}");
+    }
+}

@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::collision::{PairContacts, Touch, WallContacts};
-use crate::contact_laws::{ContactHistory, ContactLaw, LawParams, pair_geom, pair_info, wall_geom, wall_info};
+use crate::contact_laws::{ContactHistory, ContactLaw, LawParams, pair_geom, pair_info, pair_point, wall_geom, wall_info};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::Materials;
@@ -46,7 +46,9 @@ pub fn init_contacts_and_bonds<L: ContactLaw>(
         let touch = pc.touch[slot];
         if touch != Touch::None {
             let (i, j) = (pc.pair[slot][0] as usize, pc.pair[slot][1] as usize);
-            init_and_bond(touch, &pair_info(m, c, i, j), &pair_geom(c, i, j, &pc.contact[slot], touch, dt), h);
+            // an existing contact's geometry is the law pass's to store; this is the same computation
+            let (now, prev) = pair_point(c, i, j, &pc.contact[slot], touch);
+            init_and_bond(touch, &pair_info(m, c, i, j), &pair_geom(c, i, j, &now, prev, dt), h);
         }
     };
     let wall_one = |k: usize, h: &mut L::History| {

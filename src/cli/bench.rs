@@ -70,22 +70,27 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
         csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
     }
     if args.profile {
-        println!("time per step by schedule set, µs (share), best run of each thread count:");
-        print!("{:>12}", "set");
-        for &t in &args.threads {
-            print!(" | {:>17}", format!("{t} thread(s)"));
-        }
-        println!();
-        for (s, (_, name)) in SETS.iter().enumerate() {
-            print!("{name:>12}");
-            for p in &profiles {
-                let us = p.per_set[s].as_secs_f64() / p.steps.max(1) as f64 * 1e6;
-                print!(" | {us:9.1} ({:4.1} %)", 100.0 * p.per_set[s].as_secs_f64() / p.total().as_secs_f64().max(1e-12));
-            }
-            println!();
-        }
+        print_profiles(&args.threads, &profiles);
     }
     append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// The `--profile` table: µs per step of every schedule set (and its share), one column per thread count.
+fn print_profiles(threads: &[usize], profiles: &[StepProfile]) {
+    println!("time per step by schedule set, µs (share), best run of each thread count:");
+    print!("{:>12}", "set");
+    for &t in threads {
+        print!(" | {:>17}", format!("{t} thread(s)"));
+    }
+    println!();
+    for (s, (_, name)) in SETS.iter().enumerate() {
+        print!("{name:>12}");
+        for p in profiles {
+            let us = p.per_set[s].as_secs_f64() / p.steps.max(1) as f64 * 1e6;
+            print!(" | {us:9.1} ({:4.1} %)", 100.0 * p.per_set[s].as_secs_f64() / p.total().as_secs_f64().max(1e-12));
+        }
+        println!();
+    }
 }
 
 /// Append rows to the benchmark CSV (header on a new file).
@@ -139,15 +144,23 @@ fn bench_scaling(
         sim.run_steps(args.scaling_warmup)?;
 
         let mut best = vec![f64::INFINITY; args.threads.len()];
+        let mut profiles = vec![StepProfile::default(); args.threads.len()];
         let (mut timed_steps, mut rebuilds) = (0u64, 0u64);
         for _ in 0..args.repeat.max(1) {
             for (k, &t) in args.threads.iter().enumerate() {
                 sim.set_threads(Some(t)).map_err(RunError::Other)?;
                 sim.run_steps(100)?; // warm-up at this thread count
+                if args.profile {
+                    sim.world.resource_mut::<StepProfile>().start();
+                }
                 let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
                 let t0 = std::time::Instant::now();
                 sim.run_steps(steps)?;
-                best[k] = best[k].min(t0.elapsed().as_secs_f64());
+                let took = t0.elapsed().as_secs_f64();
+                if took < best[k] {
+                    best[k] = took;
+                    profiles[k] = sim.world.resource::<StepProfile>().clone();
+                }
                 rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
                 timed_steps += steps;
             }
@@ -184,6 +197,10 @@ fn bench_scaling(
                 rss as f64 / n as f64
             );
             csv += &format!("{}x{copies},{n},{t},{steps},{},{rate},{rss}\n", scene.file.name, best[k]);
+        }
+        if args.profile {
+            sim.world.resource_mut::<StepProfile>().enabled = false;
+            print_profiles(&args.threads, &profiles);
         }
     }
     append_bench_csv(args.csv.as_deref(), &csv)

@@ -24,6 +24,32 @@ pub struct ContactPoint {
     pub overlap_m: f64,
 }
 
+/// What a pair entry stores: a normal (from body 1 to body 2) and an overlap u_n \[m\] — this step's once the
+/// law pass has run. The narrow phase writes those of a new contact; the law pass computes an existing
+/// contact's from the positions ([`pair_normal_overlap`]) and reads the stored, last step's, normal first as
+/// the previous one. One pass over the entries instead of two, and no previous normal to store (24 B per
+/// contact). Wall contacts keep [`ContactPoint`]: their nearest-point query is the narrow phase's.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairPoint {
+    pub normal: DVec3,
+    /// u_n \[m\], > 0 when overlapping.
+    pub overlap_m: f64,
+}
+
+/// Normal (from i to j) and overlap of spheres at `x_i`, `x_j` with radius sum `r_sum`; None when
+/// `only_touching` and they are apart. The narrow phase and the law pass both call it, so a contact's
+/// geometry has the same bits whichever of the two computes it.
+#[inline(always)]
+pub fn pair_normal_overlap(x_i: DVec3, x_j: DVec3, r_sum: f64, only_touching: bool) -> Option<(DVec3, f64)> {
+    let d = x_j - x_i;
+    let dist2 = d.length_squared();
+    if only_touching && dist2 > r_sum * r_sum {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    Some((d / dist, r_sum - dist))
+}
+
 /// Whether a slot holds a real contact (Yade's `isReal`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(u8)]
@@ -73,8 +99,9 @@ pub struct PairContacts {
     /// Kept by an effect after the contact ended (a liquid bridge of `capillary_cohesion`): the entry
     /// survives rebuilds and the effect writes its force into `out`.
     pub held: Vec<bool>,
-    /// This step's normal and overlap, and last step's normal (narrow phase).
-    pub contact: Vec<ContactPoint>,
+    /// Normal and overlap ([`PairPoint`]: a new contact's from the narrow phase, an existing one's from
+    /// the law pass).
+    pub contact: Vec<PairPoint>,
     /// The law's output per entry; zero for entries without a contact (unless held), so the force
     /// reduction can add every entry of a particle without looking at `touch`.
     pub out: Vec<SlotForce>,
@@ -101,8 +128,21 @@ impl PairContacts {
         self.pair.is_empty()
     }
 
+    /// Make room for `additional` more entries without a reallocation in between (plus a sixteenth of
+    /// the entries, for the contacts that appear before the next rebuild).
+    pub fn reserve(&mut self, additional: usize) {
+        if self.pair.len() + additional > self.pair.capacity() {
+            let more = additional + self.pair.len() / 16 + 64;
+            self.pair.reserve_exact(more);
+            self.touch.reserve_exact(more);
+            self.held.reserve_exact(more);
+            self.contact.reserve_exact(more);
+            self.out.reserve_exact(more);
+        }
+    }
+
     /// Append an entry for `pair` (no force yet) and return its index.
-    pub fn push(&mut self, pair: [u32; 2], touch: Touch, contact: ContactPoint) -> u32 {
+    pub fn push(&mut self, pair: [u32; 2], touch: Touch, contact: PairPoint) -> u32 {
         if self.pair.len() == self.pair.capacity() {
             // grow by a sixteenth, not Vec's doubling: these arrays are most of a large run's memory
             let more = self.pair.len() / 16 + 64;

@@ -5,6 +5,6 @@ pub mod geom;
 pub mod narrow_phase;
 pub mod neighbor_list;
 
-pub use contacts::{BODY1, ContactPoint, NO_ENTRY, PairContacts, PairIncidence, SlotForce, Touch, WallContacts};
+pub use contacts::{BODY1, ContactPoint, NO_ENTRY, PairContacts, PairIncidence, PairPoint, SlotForce, Touch, WallContacts, pair_normal_overlap};
 pub use geom::ContactGeom;
 pub use neighbor_list::NeighborList;

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use glam::DVec3;
 
-use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, Touch, WallContacts, gather_in_place};
+use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, PairPoint, Touch, WallContacts, gather_in_place, pair_normal_overlap};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
@@ -69,52 +69,55 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
 pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>) {
     let c = &*cache;
     let pc = &mut *pc;
-    // Geometry of a touching pair (i, j): normal from i to j, overlap; None when apart.
-    let touching = |pair: &[u32; 2], existing: bool| {
+    // Geometry of a pair (i, j) that touches: normal from i to j, overlap; None when apart.
+    let touching = |pair: &[u32; 2]| {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
-        let d = c.pos[j] - c.pos[i];
-        let dist2 = d.length_squared();
-        let rsum = c.radius[i] + c.radius[j];
-        if !existing && dist2 > rsum * rsum {
-            return None;
-        }
-        let dist = dist2.sqrt();
-        Some((d / dist, rsum - dist))
+        pair_normal_overlap(c.pos[i], c.pos[j], c.radius[i] + c.radius[j], true)
     };
-    // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
-    // to take, instead of the caller running both halves (measured with the same change in the law pass:
-    // 2-thread drum bench 6.41–7.05 M particle-steps/s against 5.45–6.56 M).
-    (&pc.pair, &mut pc.touch, &mut pc.contact).into_par_iter().with_min_len(256).for_each(|(pair, touch, contact)| {
-        let existing = touch.is_real();
-        let Some((normal, overlap_m)) = touching(pair, existing) else { return };
-        let normal_prev = if existing { contact.normal } else { normal };
-        *touch = if existing { Touch::Existing } else { Touch::New };
-        *contact = ContactPoint { normal, normal_prev, overlap_m };
-    });
+    // A real contact stays real until the law ends it, and its geometry is the law pass's (it needs last
+    // step's normal, which the entry holds until then): here it only stops being new. An entry without a
+    // contact (ended, or held by an effect) becomes a new contact when its pair touches again.
+    // A plain loop: most entries only have their one-byte flag set, too little work to share out.
+    for ((pair, touch), contact) in pc.pair.iter().zip(pc.touch.iter_mut()).zip(pc.contact.iter_mut()) {
+        if touch.is_real() {
+            *touch = Touch::Existing;
+        } else if let Some((normal, overlap_m)) = touching(pair) {
+            *touch = Touch::New;
+            *contact = PairPoint { normal, overlap_m };
+        }
+    }
     // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
     // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
     assert_eq!(pc.of_slot.len(), list.pairs.len(), "PairContacts::of_slot is not aligned with the Verlet list");
     // Chunks of slots, each a (mostly empty) vector, concatenated in chunk order: entries are appended in
-    // slot order whatever the thread count. (A filtered rayon collect over the slots cost more.)
+    // slot order whatever the thread count. (A filtered rayon collect over the slots cost more.) The chunks
+    // keep only the slot: on the first step every contact of the bed is fresh, and holding its geometry
+    // too (64 B each) beside the growing entries set a large run's peak memory. The append loop computes
+    // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
-    let fresh: Vec<Vec<(u32, ContactPoint)>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
+    // A slot whose gap at the last build exceeds twice the largest displacement since is skipped without
+    // reading the two particles (`NeighborList::gap_skip`): most slots early in a list's life.
+    let skip = list.gap_skip();
+    let gaps = if list.gap_at_build.len() == list.pairs.len() { &list.gap_at_build[..] } else { &[] };
+    let fresh: Vec<Vec<u32>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
         .into_par_iter()
         .enumerate()
         .map(|(chunk, (pairs, of_slot))| {
+            let gaps = gaps.get(chunk * FRESH_CHUNK..chunk * FRESH_CHUNK + pairs.len()).unwrap_or(&[]);
             let mut out = Vec::new();
             for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                if e != NO_ENTRY {
-                    continue;
-                }
-                if let Some((normal, overlap_m)) = touching(pair, false) {
-                    out.push(((chunk * FRESH_CHUNK + k) as u32, ContactPoint { normal, normal_prev: normal, overlap_m }));
+                if e == NO_ENTRY && gaps.get(k).is_none_or(|&q| u16::from(q) < skip) && touching(pair).is_some() {
+                    out.push((chunk * FRESH_CHUNK + k) as u32);
                 }
             }
             out
         })
         .collect();
-    for (slot, cp) in fresh.into_iter().flatten() {
-        let e = pc.push(list.pairs[slot as usize], Touch::New, cp);
+    pc.reserve(fresh.iter().map(Vec::len).sum());
+    for slot in fresh.into_iter().flatten() {
+        let pair = list.pairs[slot as usize];
+        let (normal, overlap_m) = touching(&pair).expect("the scan found this pair touching: same inputs, same result");
+        let e = pc.push(pair, Touch::New, PairPoint { normal, overlap_m });
         pc.of_slot[slot as usize] = e;
     }
     // A plain loop: rayon's collect of a filtered iterator took ~28 µs a drum step for ~3600 one-byte flags.
@@ -179,6 +182,9 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
     // Exact allocations every step: refilling last step's arrays would keep the capacity of the largest list
     // ever held (the settled bed's, several times the mixing bed's) for the whole run.
     let total: usize = chunks.iter().map(Vec::len).sum();
+    // Last step's list is read only by the scan above: free it before the new one is allocated, so a bed
+    // with many wall contacts does not hold the two lists and the scan's output at once.
+    *wc = WallContacts::default();
     let mut next = WallContacts {
         start: Vec::new(),
         particle: Vec::with_capacity(total),

@@ -13,13 +13,19 @@
 //!
 //! Walls are non-cohesive materials, so wall contacts never bond (PHYSICS.md §4): such a contact is the
 //! same as Yade's `Law2_ScGeom_FrictPhys_CundallStrack` with correct (contact-point) torques.
+//!
+//! Two history layouts: [`CohFrict`] keeps each bond's reference orientation for the moment law;
+//! [`CohFrictNoMoments`], which a scene gets when none of its materials has `moment_law`, does not (40 B per
+//! contact instead of 72: the law history is the largest per-contact array of a large run). The moment
+//! terms cannot act without `moment_law` on both materials, so the two give the same bits on such a scene.
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::{ContactLaw, LawOutcome, PairInfo};
+use super::{ContactLaw, ContactLawPlugin, LawOutcome, PairInfo};
 use crate::collision::ContactGeom;
 use crate::materials::Materials;
+use crate::sim::SimPlugin;
 
 /// Law-level options (Yade attributes of the Law2 and Ip2 functors). All default to Yade's defaults.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -40,9 +46,50 @@ impl Default for CohFrictParams {
     }
 }
 
-/// Per-contact state: Yade's CohFrictPhys fields that change during a contact's life.
+/// Where a bond's reference orientation is kept: a [`DQuat`] when the moment law can act, nothing
+/// ([`NoMoments`]) when no material has it.
+pub trait BondOrientation: Copy + Default + Send + Sync + std::fmt::Debug + PartialEq + Serialize + serde::de::DeserializeOwned + 'static {
+    /// Whether the moment terms are evaluated at all.
+    const MOMENTS: bool;
+    /// Keep `q` (or drop it).
+    fn keep(q: DQuat) -> Self;
+    /// The kept orientation (identity when none is kept; never read then).
+    fn get(&self) -> DQuat;
+}
+
+impl BondOrientation for DQuat {
+    const MOMENTS: bool = true;
+    #[inline(always)]
+    fn keep(q: DQuat) -> Self {
+        q
+    }
+    #[inline(always)]
+    fn get(&self) -> DQuat {
+        *self
+    }
+}
+
+/// No reference orientation: the history of a scene without the moment law.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct CohFrictHistory {
+pub struct NoMoments;
+
+impl BondOrientation for NoMoments {
+    const MOMENTS: bool = false;
+    #[inline(always)]
+    fn keep(_q: DQuat) -> Self {
+        NoMoments
+    }
+    #[inline(always)]
+    fn get(&self) -> DQuat {
+        DQuat::IDENTITY
+    }
+}
+
+/// Per-contact state: Yade's CohFrictPhys fields that change during a contact's life; `R` keeps (or not)
+/// the bond's reference orientation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "R: BondOrientation")]
+pub struct CohFrictHistoryOf<R: BondOrientation> {
     /// Shear force on body 2 \[N\].
     pub shear_force: DVec3,
     /// Plastic normal displacement u_p \[m\] (non-fragile bonds only).
@@ -52,11 +99,31 @@ pub struct CohFrictHistory {
     /// The bond is fragile (breaks in shear) — `fragile1 || fragile2` at bonding.
     pub fragile: bool,
     /// q1_0⁻¹·q2_0 at bonding, so the relative rotation is q1·q_ref·q2⁻¹ (ScGeom6D `initRotations`).
-    pub ori_ref: DQuat,
+    pub ori_ref: R,
 }
 
-/// The `coh_frict` law.
-pub struct CohFrict;
+/// The history of [`CohFrict`].
+pub type CohFrictHistory = CohFrictHistoryOf<DQuat>;
+
+/// The `coh_frict` law; `R` is its history layout ([`BondOrientation`]).
+pub struct CohFrictLaw<R>(std::marker::PhantomData<R>);
+
+/// `coh_frict` with the moment law available.
+pub type CohFrict = CohFrictLaw<DQuat>;
+
+/// `coh_frict` for scenes without the moment law: the same physics, 32 B less per contact.
+pub type CohFrictNoMoments = CohFrictLaw<NoMoments>;
+
+/// The registry's `coh_frict` entry: [`CohFrictNoMoments`] when no material of the scene has `moment_law`
+/// (the moment terms need it on both bodies), [`CohFrict`] otherwise.
+pub fn plugin_from_scene(value: &ron::Value, materials: &Materials) -> Result<Box<dyn SimPlugin>, String> {
+    let params = CohFrict::params_from_scene(value, materials)?;
+    Ok(if materials.list.iter().any(|m| m.moment_law) {
+        Box::new(ContactLawPlugin::<CohFrict>::new(params))
+    } else {
+        Box::new(ContactLawPlugin::<CohFrictNoMoments>::new(params))
+    })
+}
 
 /// Stiffnesses of a contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,8 +158,8 @@ fn harmonic(a: f64, b: f64) -> f64 {
 }
 
 /// Twist angle and bending vector of the relative rotation since bonding (ScGeom6D `precomputeRotations`).
-fn twist_bending(pair: &PairInfo, g: &ContactGeom, h: &CohFrictHistory) -> (f64, DVec3) {
-    let delta = (pair.ori1 * h.ori_ref * pair.ori2.inverse()).normalize();
+fn twist_bending<R: BondOrientation>(pair: &PairInfo, g: &ContactGeom, h: &CohFrictHistoryOf<R>) -> (f64, DVec3) {
+    let delta = (pair.ori1 * h.ori_ref.get() * pair.ori2.inverse()).normalize();
     let (axis, mut angle) = delta.to_axis_angle();
     if !angle.is_finite() {
         angle = 0.0;
@@ -104,10 +171,10 @@ fn twist_bending(pair: &PairInfo, g: &ContactGeom, h: &CohFrictHistory) -> (f64,
     (twist, rot - g.normal * twist)
 }
 
-impl ContactLaw for CohFrict {
+impl<R: BondOrientation> ContactLaw for CohFrictLaw<R> {
     const NAME: &'static str = "coh_frict";
     type Params = CohFrictParams;
-    type History = CohFrictHistory;
+    type History = CohFrictHistoryOf<R>;
 
     fn params_from_scene(value: &ron::Value, _materials: &Materials) -> Result<Self::Params, String> {
         value.clone().into_rust::<CohFrictParams>().map_err(|e| format!("coh_frict parameters: {e}"))
@@ -116,14 +183,14 @@ impl ContactLaw for CohFrict {
     fn init(_params: &Self::Params, pair: &PairInfo, _geom: &ContactGeom) -> Self::History {
         // CohFrictPhys defaults: cohesionBroken = true, adhesions 0, fragile = true; ScGeom6D of a new
         // contact starts its rotations from the current orientations (initRotations).
-        CohFrictHistory { shear_force: DVec3::ZERO, unp_m: 0.0, bonded: false, fragile: true, ori_ref: pair.ori1.inverse() * pair.ori2 }
+        CohFrictHistoryOf { shear_force: DVec3::ZERO, unp_m: 0.0, bonded: false, fragile: true, ori_ref: R::keep(pair.ori1.inverse() * pair.ori2) }
     }
 
     fn bond(_params: &Self::Params, pair: &PairInfo, _geom: &ContactGeom, h: &mut Self::History) {
         if pair.mat1.cohesive && pair.mat2.cohesive {
             h.bonded = true;
             h.fragile = pair.mat1.fragile || pair.mat2.fragile;
-            h.ori_ref = pair.ori1.inverse() * pair.ori2;
+            h.ori_ref = R::keep(pair.ori1.inverse() * pair.ori2);
         }
     }
 
@@ -175,7 +242,7 @@ impl ContactLaw for CohFrict {
         let force2 = g.normal * normal_applied + fs;
         // Moments (off unless both materials ask for them).
         let mut moment2 = DVec3::ZERO;
-        if pair.mat1.moment_law && pair.mat2.moment_law && (h.bonded || params.always_use_moment_law) {
+        if R::MOMENTS && pair.mat1.moment_law && pair.mat2.moment_law && (h.bonded || params.always_use_moment_law) {
             let (twist, bending) = twist_bending(pair, g, h);
             let kr_base = g.ref_radius1_m * g.ref_radius2_m * k.ks_n_per_m;
             let kr = kr_base * harmonic(pair.mat1.alpha_kr, pair.mat2.alpha_kr);

@@ -26,7 +26,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::collision::geom::{BodyKinematics, sphere_sphere, wall_sphere};
-use crate::collision::{ContactGeom, ContactPoint, PairContacts, SlotForce, Touch, WallContacts, neighbor_list::NO_SLOT};
+use crate::collision::{ContactGeom, ContactPoint, PairContacts, PairPoint, SlotForce, Touch, WallContacts, neighbor_list::NO_SLOT, pair_normal_overlap};
 use crate::dynamics::StepControl;
 use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
@@ -238,7 +238,8 @@ impl Default for LawRegistry {
     /// The laws shipped with grist: `coh_frict` and `linear_dashpot`.
     fn default() -> Self {
         let mut r = Self { entries: Vec::new() };
-        r.register::<coh_frict::CohFrict>();
+        // coh_frict picks its history layout from the scene's materials (see `coh_frict`)
+        r.register_factory(coh_frict::CohFrict::NAME, coh_frict::plugin_from_scene);
         r.register::<linear_dashpot::LinearDashpot>();
         r
     }
@@ -247,8 +248,14 @@ impl Default for LawRegistry {
 impl LawRegistry {
     /// Add (or replace) law `L` under `L::NAME`.
     pub fn register<L: ContactLaw>(&mut self) -> &mut Self {
-        self.entries.retain(|(n, _)| *n != L::NAME);
-        self.entries.push((L::NAME, factory::<L>));
+        self.register_factory(L::NAME, factory::<L>)
+    }
+
+    /// Add (or replace) a law under `name` with a factory of its own: for a law whose plugin depends on
+    /// the scene beyond its parameters (`coh_frict`'s history layout).
+    pub fn register_factory(&mut self, name: &'static str, factory: LawFactory) -> &mut Self {
+        self.entries.retain(|(n, _)| *n != name);
+        self.entries.push((name, factory));
         self
     }
 
@@ -329,11 +336,24 @@ fn body(c: &ParticleCache, i: usize) -> BodyKinematics {
     BodyKinematics { pos: c.pos[i], vel: c.vel[i], ang_vel: c.ang_vel[i], radius: c.radius[i] }
 }
 
-/// Full ScGeom of a particle pair from the narrow phase's normal and overlap (see [`crate::collision::geom`]).
+/// This step's normal and overlap of pair entry (i, j) and its previous normal (None on a new contact).
+/// A new contact's geometry is the narrow phase's, in `cp`; an existing contact's is computed from the
+/// positions, and `cp` (last step's) gives the previous normal ([`PairPoint`]).
 #[inline(always)]
-pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, cp: &ContactPoint, touch: Touch, dt: f64) -> ContactGeom {
-    let prev = if touch == Touch::New { None } else { Some(cp.normal_prev) };
-    sphere_sphere(&body(c, i), &body(c, j), cp.normal, cp.overlap_m, prev, dt)
+pub fn pair_point(c: &ParticleCache, i: usize, j: usize, cp: &PairPoint, touch: Touch) -> (PairPoint, Option<DVec3>) {
+    if touch == Touch::New {
+        return (*cp, None);
+    }
+    let (normal, overlap_m) = pair_normal_overlap(c.pos[i], c.pos[j], c.radius[i] + c.radius[j], false)
+        .expect("pair_normal_overlap returns the geometry of every pair unless asked to test the distance");
+    (PairPoint { normal, overlap_m }, Some(cp.normal))
+}
+
+/// Full ScGeom of a particle pair from its normal and overlap and its previous normal (see
+/// [`pair_point`] and [`crate::collision::geom`]).
+#[inline(always)]
+pub fn pair_geom(c: &ParticleCache, i: usize, j: usize, now: &PairPoint, prev: Option<DVec3>, dt: f64) -> ContactGeom {
+    sphere_sphere(&body(c, i), &body(c, j), now.normal, now.overlap_m, prev, dt)
 }
 
 /// Full ScGeom of a wall contact of particle `p`.
@@ -370,28 +390,52 @@ pub fn apply_contact_law<L: ContactLaw>(
     let (m, c, dt) = (&*materials, &*cache, ctl.dt_s);
     let hist = &mut *hist;
     let pc = &mut *pc;
-    let worst_pair = (&pc.pair, &mut pc.touch, &pc.contact, &mut hist.pair, &mut pc.out)
+    // Blocks of GEOM_BLOCK entries: first the geometry of every existing contact of the block (a short,
+    // independent loop whose square roots and divisions overlap), then the law on each. Computing the
+    // geometry inside the law's long dependent chain cost ~25 µs a drum step more.
+    const GEOM_BLOCK: usize = 16;
+    let worst_pair = (
+        pc.pair.par_chunks(GEOM_BLOCK),
+        pc.touch.par_chunks_mut(GEOM_BLOCK),
+        pc.contact.par_chunks_mut(GEOM_BLOCK),
+        hist.pair.par_chunks_mut(GEOM_BLOCK),
+        pc.out.par_chunks_mut(GEOM_BLOCK),
+    )
         .into_par_iter()
         .enumerate()
-        .with_min_len(256) // small tasks, for a late-waking worker (see `detect_pair_contacts`)
-        .filter_map(|(slot, (pair, touch, cp, h, out))| {
-            if *touch == Touch::None {
-                return None;
-            }
-            let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let g = pair_geom(c, i, j, cp, *touch, dt);
-            match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
-                LawOutcome::Keep { force2, moment2 } => {
-                    *out = SlotForce { force2, torque1: (g.point - c.pos[i]).cross(-force2) - moment2 };
-                    Some((cp.overlap_m / c.radius[i].min(c.radius[j]), slot, false))
-                }
-                LawOutcome::Erase => {
-                    *touch = Touch::None;
-                    *h = L::History::default();
-                    *out = SlotForce::default();
-                    None
+        // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
+        // to take, instead of the caller running both halves (2-thread drum bench 6.41–7.05 M
+        // particle-steps/s against 5.45–6.56 M).
+        .with_min_len(256 / GEOM_BLOCK)
+        .map(|(block, (pairs, touch, cps, hs, outs))| {
+            let mut prev = [None; GEOM_BLOCK];
+            for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
+                if touch[k] != Touch::None {
+                    let now;
+                    (now, prev[k]) = pair_point(c, pair[0] as usize, pair[1] as usize, cp, touch[k]);
+                    *cp = now;
                 }
             }
+            let mut worst = (f64::NEG_INFINITY, usize::MAX, false);
+            for (k, (((pair, touch), cp), (h, out))) in pairs.iter().zip(touch.iter_mut()).zip(cps.iter()).zip(hs.iter_mut().zip(outs.iter_mut())).enumerate() {
+                if *touch == Touch::None {
+                    continue;
+                }
+                let (i, j) = (pair[0] as usize, pair[1] as usize);
+                let g = pair_geom(c, i, j, cp, prev[k], dt);
+                match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
+                    LawOutcome::Keep { force2, moment2 } => {
+                        *out = SlotForce { force2, torque1: (g.point - c.pos[i]).cross(-force2) - moment2 };
+                        worst = worse(worst, (cp.overlap_m / c.radius[i].min(c.radius[j]), block * GEOM_BLOCK + k, false));
+                    }
+                    LawOutcome::Erase => {
+                        *touch = Touch::None;
+                        *h = L::History::default();
+                        *out = SlotForce::default();
+                    }
+                }
+            }
+            worst
         })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
     let wc = &mut *wc;

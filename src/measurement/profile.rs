@@ -52,6 +52,7 @@ impl StepProfile {
 /// Marker before set `K` (K = 13: after the last set). Records the time since the previous marker as
 /// set K − 1's.
 fn mark<const K: usize>(mut p: ResMut<StepProfile>) {
+    trace_peak_memory(K);
     if !p.enabled {
         return;
     }
@@ -64,6 +65,28 @@ fn mark<const K: usize>(mut p: ResMut<StepProfile>) {
     p.last = if K == SETS.len() { None } else { Some(now) };
     if K == SETS.len() {
         p.steps += 1;
+    }
+}
+
+/// With `GRIST_PEAK_TRACE` set in the environment, print (stderr) every rise of the process's peak resident
+/// memory (`VmHWM`) with the set it happened in and the step: where a large run's peak comes from (BENCHMARKS.md,
+/// "Scaling series and memory per particle"). Off: one relaxed load per marker.
+fn trace_peak_memory(k: usize) {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+    static ON: OnceLock<bool> = OnceLock::new();
+    static LAST_KIB: AtomicU64 = AtomicU64::new(0);
+    static STEP: AtomicU64 = AtomicU64::new(0);
+    if !*ON.get_or_init(|| std::env::var_os("GRIST_PEAK_TRACE").is_some()) {
+        return;
+    }
+    if k == 0 {
+        STEP.fetch_add(1, Relaxed);
+    }
+    let kib = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0) / 1024;
+    let last = LAST_KIB.swap(kib, Relaxed);
+    if k > 0 && kib > last {
+        eprintln!("peak RSS {kib} KiB (+{} KiB) in {} of step {}", kib - last, SETS[k - 1].1, STEP.load(Relaxed));
     }
 }
 

@@ -86,9 +86,8 @@ pub fn build_sim(scene: &Scene, registry: &LawRegistry) -> Result<Sim, SceneErro
     })
     .map_err(|e| SceneError::field("particles.count", e).in_file(&scene.path))?;
     let mat = scene.material_id(&f.particles.material);
-    for s in &cloud {
-        sim.spawn_particle(ParticleInit::at(s.pos, s.radius_m, mat));
-    }
+    let particles: Vec<ParticleInit> = cloud.iter().map(|s| ParticleInit::at(s.pos, s.radius_m, mat)).collect();
+    sim.spawn_particles(&particles);
     sim.prepare().map_err(|e| SceneError::field("", e).in_file(&scene.path))?;
     Ok(sim)
 }

@@ -38,6 +38,7 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
     let mat = scene.material_id(&scene.file.particles.material);
     let shift = base.file.drum.length_m;
     let mut left_out = 0;
+    let mut particles = Vec::with_capacity(copies * bed.len());
     for k in 0..copies {
         let dx = glam::DVec3::X * (k as f64 * shift);
         for i in 0..bed.len() {
@@ -50,9 +51,11 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
             let mut p = ParticleInit::at(x, bed.radius[i], mat);
             p.vel = bed.vel[i];
             p.ang_vel = bed.ang_vel[i];
-            sim.spawn_particle(p);
+            particles.push(p);
         }
     }
+    sim.spawn_particles(&particles);
+    drop(particles);
     sim.prepare().map_err(RunError::Other)?;
     sim.world.insert_resource(Phase::ActivateCohesion { bond_new_contacts: scene.file.cohesion.bond_new_contacts });
     sim.step()?;
@@ -95,6 +98,7 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
                 + bytes(&l.pos_at_build)
                 + l.remap.as_ref().map_or(0, bytes)
                 + bytes(&l.static_near)
+                + bytes(&l.gap_at_build)
                 + bytes(&l.agitator_near_start)
                 + bytes(&l.agitator_near),
         ),

@@ -19,7 +19,8 @@ use crate::sim::Sim;
 /// Version of the snapshot layout; bump it when the layout or the physics that produced it changes, the order
 /// of its floating-point operations included: it keys the bed and run caches, which must not hand a newer
 /// engine the results of another realization.
-pub const SNAPSHOT_FORMAT: u32 = 4;
+/// 5: `coh_frict` on a scene without the moment law saves its history without the reference orientation.
+pub const SNAPSHOT_FORMAT: u32 = 5;
 
 /// One particle's dynamic state.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -153,7 +154,7 @@ impl Snapshot {
             contact: self
                 .pair_normal
                 .iter()
-                .map(|&n| crate::collision::ContactPoint { normal: n, normal_prev: n, overlap_m: 0.0 })
+                .map(|&n| crate::collision::PairPoint { normal: n, overlap_m: 0.0 })
                 .collect(),
             // No stale forces: the step recomputes every one.
             out: vec![crate::collision::SlotForce::default(); k],

@@ -86,7 +86,7 @@ pub fn assert_vec_close(what: &str, got: DVec3, want: DVec3, rel: f64, abs: f64)
 }
 
 /// State of the real contact between particles i < j, if any: (geometry, force on j, history).
-pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::collision::ContactPoint, DVec3, L::History)> {
+pub fn pair_contact<L: ContactLaw>(sim: &Sim, i: u32, j: u32) -> Option<(grist::collision::PairPoint, DVec3, L::History)> {
     let pc = sim.world.resource::<grist::collision::PairContacts>();
     let hist = sim.world.resource::<grist::contact_laws::ContactHistory<L>>();
     let slot = pc.find(i, j)?;
