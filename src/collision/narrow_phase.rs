@@ -95,18 +95,13 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // too (64 B each) beside the growing entries set a large run's peak memory. The append loop computes
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
-    // A slot whose gap at the last build exceeds twice the largest displacement since is skipped without
-    // reading the two particles (`NeighborList::gap_skip`): most slots early in a list's life.
-    let skip = list.gap_skip();
-    let gaps = if list.gap_at_build.len() == list.pairs.len() { &list.gap_at_build[..] } else { &[] };
     let fresh: Vec<Vec<u32>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
         .into_par_iter()
         .enumerate()
         .map(|(chunk, (pairs, of_slot))| {
-            let gaps = gaps.get(chunk * FRESH_CHUNK..chunk * FRESH_CHUNK + pairs.len()).unwrap_or(&[]);
             let mut out = Vec::new();
             for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                if e == NO_ENTRY && gaps.get(k).is_none_or(|&q| u16::from(q) < skip) && touching(pair).is_some() {
+                if e == NO_ENTRY && touching(pair).is_some() {
                     out.push((chunk * FRESH_CHUNK + k) as u32);
                 }
             }

@@ -43,13 +43,6 @@ pub struct NeighborList {
     pub agitator_near: Vec<u16>,
     /// The agitator's angle at the last build \[rad\].
     pub angle_at_build_rad: f64,
-    /// Per slot, a lower bound of the pair's gap |x_i − x_j| − r_i − r_j at the last build, in 255ths of the
-    /// skin (0 for a gap ≤ 0 or unknown). With every particle moved at most [`Self::max_moved_m`] since,
-    /// a pair whose bound exceeds twice that cannot touch, and the narrow phase skips it ([`Self::gap_skip`]).
-    pub gap_at_build: Vec<u8>,
-    /// The largest displacement of a particle since the last build \[m\] (this step's positions; 0 right
-    /// after a build), from the rebuild check.
-    pub max_moved_m: f64,
 }
 
 impl NeighborList {
@@ -60,9 +53,7 @@ impl NeighborList {
 
     /// True when some particle moved more than skin/2 since the last build, or the agitator turned so far
     /// that a point of one of its parts may have (|Δθ| · the parts' largest distance from the axis).
-    /// Also records [`Self::max_moved_m`] (infinite when the list must be built anyway).
-    pub fn needs_rebuild(&mut self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
-        self.max_moved_m = f64::INFINITY;
+    pub fn needs_rebuild(&self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
         if self.force_rebuild || self.pos_at_build.len() != pos.len() {
             return true;
         }
@@ -78,28 +69,13 @@ impl NeighborList {
             .into_par_iter()
             .map(|(a, b)| a.iter().zip(b).map(|(a, b)| (*a - *b).length_squared()).fold(0.0, f64::max))
             .reduce(|| 0.0, f64::max);
-        self.max_moved_m = moved2.sqrt();
         moved2 > limit2
-    }
-
-    /// The smallest [`Self::gap_at_build`] value that still proves a pair apart this step: each of the two
-    /// moved at most `max_moved_m`, so the gap shrank by at most twice that (with a margin of 10⁻⁹ for the
-    /// rounding of the bound). `u16` so that "no slot can be skipped" (256) is representable.
-    pub fn gap_skip(&self) -> u16 {
-        if self.skin_m <= 0.0 || !self.max_moved_m.is_finite() {
-            return 256;
-        }
-        let needed = 2.0 * self.max_moved_m * (1.0 + 1e-9) / self.skin_m * 255.0;
-        // a value q proves the pair apart when q > needed
-        (needed.floor() + 1.0).min(256.0) as u16
     }
 
     /// Rebuild from the current positions and radii.
     pub fn rebuild(&mut self, pos: &[DVec3], radius: &[f64]) {
         let new_pairs = build_pairs(pos, radius, self.skin_m);
         self.remap = Some(merge_remap(&self.pairs, &new_pairs));
-        self.gap_at_build = gaps_at_build(&new_pairs, pos, radius, self.skin_m);
-        self.max_moved_m = 0.0;
         self.pairs = new_pairs;
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
@@ -313,25 +289,6 @@ fn search_chunk(grid: &CellGrid, skin: f64, ks: std::ops::Range<usize>) -> Vec<[
         }
     }
     out
-}
-
-/// Per pair, a lower bound of its gap in 255ths of the skin ([`NeighborList::gap_at_build`]): rounded down,
-/// less a hundredth of a unit for the rounding of the gap itself (~10⁻¹⁶ of a distance, against a unit of
-/// skin/255).
-fn gaps_at_build(pairs: &[[u32; 2]], pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<u8> {
-    if skin <= 0.0 {
-        return vec![0; pairs.len()];
-    }
-    let scale = 255.0 / skin;
-    pairs
-        .par_iter()
-        .with_min_len(1024)
-        .map(|&[i, j]| {
-            let (i, j) = (i as usize, j as usize);
-            let gap = (pos[j] - pos[i]).length() - (radius[i] + radius[j]);
-            (gap * scale - 0.01).floor().clamp(0.0, 255.0) as u8
-        })
-        .collect()
 }
 
 /// For each new pair, the slot of the same pair in the old list, or [`NO_SLOT`] (both lists sorted).

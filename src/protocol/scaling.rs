@@ -98,7 +98,6 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
                 + bytes(&l.pos_at_build)
                 + l.remap.as_ref().map_or(0, bytes)
                 + bytes(&l.static_near)
-                + bytes(&l.gap_at_build)
                 + bytes(&l.agitator_near_start)
                 + bytes(&l.agitator_near),
         ),
