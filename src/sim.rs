@@ -61,14 +61,13 @@ impl Sim {
         self
     }
 
-    /// Run the hot loops on a dedicated pool of `threads` threads (None: rayon's global pool).
+    /// Run the hot loops on a dedicated pool of `threads` threads (None: as many as rayon's global pool has,
+    /// i.e. the cores, or `RAYON_NUM_THREADS`). With more than one, the steps run with the other workers kept
+    /// awake ([`with_helpers_awake`]). A simulation that never calls this steps on the caller's thread and
+    /// the global pool.
     pub fn set_threads(&mut self, threads: Option<usize>) -> Result<(), String> {
-        self.pool = match threads {
-            None => None,
-            Some(n) => {
-                Some(rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build().map_err(|e| format!("cannot start {n} threads: {e}"))?)
-            }
-        };
+        let n = threads.unwrap_or_else(rayon::current_num_threads).max(1);
+        self.pool = Some(rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| format!("cannot start {n} threads: {e}"))?);
         Ok(())
     }
 
@@ -98,8 +97,44 @@ impl Sim {
             Ok(())
         };
         match &self.pool {
+            Some(pool) if pool.current_num_threads() > 1 => pool.install(|| with_helpers_awake(run)),
             Some(pool) => pool.install(run),
             None => run(),
         }
     }
+}
+
+/// Run `work` on a pool worker while every other worker of the pool waits for work awake, not asleep.
+///
+/// A step has ~10 parallel loops with short serial stretches between them. An idle rayon worker goes to
+/// sleep within microseconds, and waking it again took tens of microseconds on the 2-core VM, so each loop
+/// started on the calling thread alone (a 4000-slot scan ran no faster on 2 threads than on 1). Here the
+/// other workers run a helper that takes pending work (`rayon::yield_now`) until `work` is done, and yields
+/// the processor to the OS between tries, so a machine with more runnable threads than cores loses little.
+/// The results do not depend on it: every reduction has a fixed order.
+fn with_helpers_awake<R>(work: impl FnOnce() -> R) -> R {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    /// Ends the helpers however `work` ends (a panic included: a helper left running would spin forever).
+    struct Stop(Arc<AtomicBool>);
+    impl Drop for Stop {
+        fn drop(&mut self) {
+            self.0.store(false, Ordering::Release);
+        }
+    }
+    let running = Arc::new(AtomicBool::new(true));
+    let caller = rayon::current_thread_index();
+    let flag = running.clone();
+    rayon::spawn_broadcast(move |ctx| {
+        if Some(ctx.index()) == caller {
+            return; // the caller's own copy: it is busy with `work`
+        }
+        while flag.load(Ordering::Acquire) {
+            if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                std::thread::yield_now();
+            }
+        }
+    });
+    let _stop = Stop(running);
+    work()
 }
