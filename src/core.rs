@@ -130,9 +130,9 @@ impl Sim {
         self.spawn_particles(std::slice::from_ref(&p))[0]
     }
 
-    /// Spawn spheres in order, as [`Sim::spawn_particle`] does one by one, with the ECS storage sized for
-    /// all of them at once: tables grown one spawn at a time end with up to twice the capacity they need
-    /// (2¹⁸ rows for 2.5·10⁵ grains, ~15 B per grain of slack).
+    /// Spawn spheres in order, as [`Sim::spawn_particle`] does one by one, with the ECS storage reserved
+    /// for all of them at once (`spawn_batch`) instead of grown spawn by spawn: the scene builder and the
+    /// scaling bench's tiled beds spawn their grains this way.
     pub fn spawn_particles(&mut self, ps: &[ParticleInit]) -> Vec<Entity> {
         let first = {
             let mut n = self.world.resource_mut::<SpawnCounts>();
