@@ -132,25 +132,24 @@ impl PairContacts {
     /// the entries, for the contacts that appear before the next rebuild).
     pub fn reserve(&mut self, additional: usize) {
         if self.pair.len() + additional > self.pair.capacity() {
-            let more = additional + self.pair.len() / 16 + 64;
-            self.pair.reserve_exact(more);
-            self.touch.reserve_exact(more);
-            self.held.reserve_exact(more);
-            self.contact.reserve_exact(more);
-            self.out.reserve_exact(more);
+            self.grow(additional + self.pair.len() / 16 + 64);
         }
+    }
+
+    /// Room for `more` entries in every per-entry array, exactly (no doubling: these arrays are most of a
+    /// large run's memory).
+    fn grow(&mut self, more: usize) {
+        self.pair.reserve_exact(more);
+        self.touch.reserve_exact(more);
+        self.held.reserve_exact(more);
+        self.contact.reserve_exact(more);
+        self.out.reserve_exact(more);
     }
 
     /// Append an entry for `pair` (no force yet) and return its index.
     pub fn push(&mut self, pair: [u32; 2], touch: Touch, contact: PairPoint) -> u32 {
         if self.pair.len() == self.pair.capacity() {
-            // grow by a sixteenth, not Vec's doubling: these arrays are most of a large run's memory
-            let more = self.pair.len() / 16 + 64;
-            self.pair.reserve_exact(more);
-            self.touch.reserve_exact(more);
-            self.held.reserve_exact(more);
-            self.contact.reserve_exact(more);
-            self.out.reserve_exact(more);
+            self.grow(self.pair.len() / 16 + 64); // by a sixteenth, not Vec's doubling
         }
         self.pair.push(pair);
         self.touch.push(touch);
