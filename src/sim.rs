@@ -71,6 +71,12 @@ impl Sim {
         Ok(())
     }
 
+    /// Threads the steps run on: those of the simulation's own pool, or of the caller's rayon pool while
+    /// it has none.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
+    }
+
     /// Build the schedule once, turning ambiguity or ordering errors into a message.
     pub fn initialize(&mut self) -> Result<(), String> {
         self.schedule.initialize(&mut self.world).map(|_| ()).map_err(|e| format!("step schedule does not build: {e}"))

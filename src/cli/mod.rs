@@ -542,7 +542,9 @@ fn finish_run(
     vtk: Option<&std::path::Path>,
     plot: bool,
 ) -> Result<(), RunError> {
-    let report = RunReport::new(scene, outcome.law, threads, outcome.bed, outcome.deposition, outcome.results);
+    let mut report = RunReport::new(scene, outcome.law, threads, outcome.bed, outcome.deposition, outcome.results);
+    report.mixing_wall_time_s = outcome.mixing_wall_time_s;
+    report.speeds_at_once = outcome.speeds_at_once;
     print!("{}", report.table());
     report.write(out).map_err(RunError::Other)?;
     println!("wrote {}/power.csv and {}/report.json", out.display(), out.display());

@@ -7,6 +7,7 @@ pub mod report;
 pub mod run;
 pub mod scaling;
 pub mod snapshot;
+pub mod speeds_at_once;
 
 pub use build::build_sim;
 pub use run::{DepositionStats, RunError, RunOptions, RunPlan, SpeedResult, bed_key, deposit_and_bond, mix_at, run_protocol};

@@ -83,6 +83,13 @@ pub struct RunReport {
     pub bed: BedFacts,
     pub deposition: DepositionStats,
     pub speeds: Vec<SpeedRow>,
+    /// Wall-clock time of all the mixing runs together \[s\] (speeds run at once overlap, so this is
+    /// less than the sum of the speeds' `wall_time_s`).
+    #[serde(default)]
+    pub mixing_wall_time_s: f64,
+    /// How many speeds ran at once (1: one after another).
+    #[serde(default)]
+    pub speeds_at_once: usize,
 }
 
 impl RunReport {
@@ -113,6 +120,8 @@ impl RunReport {
             bed,
             deposition,
             speeds,
+            mixing_wall_time_s: 0.0,
+            speeds_at_once: 1,
         }
     }
 
@@ -166,6 +175,17 @@ impl RunReport {
                 opt(r.paper_simulated_power_w),
                 r.rel_error_vs_measured.map(|e| format!("{:+.1}%", e * 100.0)).unwrap_or_else(|| "-".into()),
                 x.wedged_particles_mean
+            );
+        }
+        if self.mixing_wall_time_s > 0.0 {
+            let sim_s: f64 = self.speeds.iter().map(|r| r.sim.wall_time_s).sum();
+            s += &format!(
+                "mixing: {} speeds in {:.1} s wall on {} threads, {} at a time (the speeds' own times add up to {:.1} s)\n",
+                self.speeds.len(),
+                self.mixing_wall_time_s,
+                self.threads,
+                self.speeds_at_once,
+                sim_s
             );
         }
         s

@@ -71,6 +71,11 @@ pub struct RunOptions {
     /// Stop with an error right after the first mid-speed checkpoint (tests, or a job that must end
     /// before its allocation does).
     pub stop_after_checkpoint: bool,
+    /// Threads shared with other speeds running at once ([`super::speeds_at_once`]): the simulation
+    /// takes more threads at its next chunk of steps when they free up. None: keep its own.
+    pub thread_share: Option<std::sync::Arc<super::speeds_at_once::ThreadShare>>,
+    /// Progress bars of speeds running at once are drawn together.
+    pub progress_group: Option<indicatif::MultiProgress>,
 }
 
 impl RunOptions {
@@ -88,6 +93,8 @@ impl RunOptions {
             vtk_every_s: 0.05,
             checkpoint_every_s: 0.0,
             stop_after_checkpoint: false,
+            thread_share: None,
+            progress_group: None,
         }
     }
 }
@@ -139,11 +146,14 @@ pub fn bed_key(scene: &Scene) -> u64 {
     fnv1a(ron::to_string(&parts).expect("scene parts serialise").as_bytes())
 }
 
-fn progress_bar(show: bool, len: u64, what: &str) -> ProgressBar {
-    if !show {
+fn progress_bar(opts: &RunOptions, len: u64, what: &str) -> ProgressBar {
+    if !opts.progress {
         return ProgressBar::hidden();
     }
-    let pb = ProgressBar::new(len);
+    let pb = match &opts.progress_group {
+        Some(g) => g.add(ProgressBar::new(len)),
+        None => ProgressBar::new(len),
+    };
     pb.set_style(
         ProgressStyle::with_template("{msg:>24} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}")
             .expect("valid template")
@@ -201,7 +211,7 @@ pub fn deposit_and_bond(scene: &Scene, registry: &LawRegistry, opts: &RunOptions
     sim.world.resource_mut::<BedDiagnostics>().every_steps = every;
     let limit = energy_limit(scene, &mut sim, 0.0);
     sim.world.resource_mut::<Health>().max_kinetic_energy_j = limit;
-    let pb = progress_bar(opts.progress, max_steps, "deposition");
+    let pb = progress_bar(opts, max_steps, "deposition");
     let mut steps = 0;
     let mut unb = f64::INFINITY;
     while steps < max_steps {
@@ -362,7 +372,7 @@ pub fn mix_from(
         }
     };
     let started = Instant::now();
-    let pb = progress_bar(opts.progress, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));
+    let pb = progress_bar(opts, spin_steps + measure_steps, &format!("{rev_per_s} rev/s"));
     let chunk = 500;
     // VTK frames every `vtk_every_s` of simulated mixing time, numbered by step (so a resumed run
     // continues the series)
@@ -390,6 +400,11 @@ pub fn mix_from(
         }
         let end = if done < spin_steps { spin_steps } else { total };
         let n = next(done, end);
+        if let Some(share) = &opts.thread_share
+            && share.per_sim() > sim.threads()
+        {
+            sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
+        }
         sim.run_steps(n)?;
         done += n;
         // frames every `frame_every` steps, and the final state
@@ -468,11 +483,19 @@ pub struct RunOutcome {
     pub deposition: DepositionStats,
     pub law: &'static str,
     pub results: Vec<SpeedResult>,
+    /// Wall-clock time of the mixing runs together (speeds at once overlap) \[s\].
+    pub mixing_wall_time_s: f64,
+    /// How many speeds ran at once (1: one after another).
+    pub speeds_at_once: usize,
 }
 
 /// The whole protocol: deposit and bond (or load the bed), then every speed of `plan` from that bed;
 /// with `checkpoint`, state is saved every `opts.checkpoint_every_s` of mixing and after every speed.
 /// `resume` continues from a checkpoint of the same scene and plan.
+///
+/// With two or more threads and two or more speeds left, and no checkpoint to keep, the speeds run at
+/// once, each on its share of the threads ([`super::speeds_at_once`]); the results are the same bits.
+/// Checkpoints keep the speeds one after another: a checkpoint holds one speed part-way.
 pub fn run_protocol(
     scene: &Scene,
     registry: &LawRegistry,
@@ -502,7 +525,22 @@ pub fn run_protocol(
         tracing::info!(file = %path.display(), speeds_done = results.len(), "checkpoint written");
         Ok(())
     };
+    let total_threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let mixing_started = Instant::now();
+    let mut at_once = 1;
     for k in results.len()..plan.speeds_rev_per_s.len() {
+        let left = plan.speeds_rev_per_s.len() - k;
+        if checkpoint.is_none() && current.is_none() && total_threads >= 2 && left >= 2 {
+            drop(sim);
+            let jobs: Vec<super::speeds_at_once::SpeedJob> = (k..plan.speeds_rev_per_s.len())
+                .map(|i| super::speeds_at_once::SpeedJob { rev_per_s: plan.speeds_rev_per_s[i], measure_revs: plan.measure_revs[i] })
+                .collect();
+            let mut o = opts.clone();
+            o.spinup_revs = plan.spinup_revs;
+            at_once = total_threads.min(left);
+            results.extend(super::speeds_at_once::mix_speeds(scene, registry, &snap, &jobs, &o, total_threads)?);
+            break;
+        }
         let speed = plan.speeds_rev_per_s[k];
         let mut o = opts.clone();
         o.spinup_revs = plan.spinup_revs;
@@ -533,5 +571,12 @@ pub fn run_protocol(
         results.push(r);
         save(&results, None)?;
     }
-    Ok(RunOutcome { bed, deposition: dep, law, results })
+    Ok(RunOutcome {
+        bed,
+        deposition: dep,
+        law,
+        results,
+        mixing_wall_time_s: mixing_started.elapsed().as_secs_f64(),
+        speeds_at_once: at_once,
+    })
 }
