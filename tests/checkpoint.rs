@@ -61,9 +61,18 @@ fn a_resumed_run_is_bitwise_identical_and_bad_checkpoints_are_refused() {
     let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("checkpoint-cache");
     let cache = cache.to_str().unwrap();
     let common = ["--speeds", "1.27,1.58", "--spinup-revs", "0.1", "--measure-revs", "0.2", "--quiet", "--cache-dir", cache];
-    let (through, stopped, ckpt, out) = through_and_resumed(scene, "plain", &common, "0.03");
-    assert!(out.contains("0 of 2 speeds done, 1.27 rev/s at step"), "{out}");
+    // one thread: the speeds one after another, the longer (1.27 rev/s) first
+    let one: Vec<&str> = common.iter().copied().chain(["--threads", "1"]).collect();
+    let (through, stopped, _, out) = through_and_resumed(scene, "plain1", &one, "0.03");
+    assert!(out.contains("0 of 2 speeds done, 1.27 rev/s at step 838"), "{out}");
     assert_eq!(physics(&through), physics(&stopped), "the resumed run differs from the uninterrupted one");
+    // two threads: both speeds at once; the checkpoint holds each one that had reached a checkpoint
+    // when the first stopped the run (which one is first depends on timing, so the message varies)
+    let two: Vec<&str> = common.iter().copied().chain(["--threads", "2"]).collect();
+    let (through2, stopped, ckpt, out) = through_and_resumed(scene, "plain", &two, "0.03");
+    assert!(out.contains("0 of 2 speeds done, 1.") && out.contains(" rev/s at step 838"), "{out}");
+    assert_eq!(physics(&through2), physics(&stopped), "the resumed run of speeds at once differs from the uninterrupted one");
+    assert_eq!(physics(&through), physics(&through2), "speeds at once differ from one after another");
 
     // a changed scene: stale
     let changed = stopped.join("changed.ron");

@@ -68,3 +68,31 @@ fn effects_keep_one_and_two_threads_bitwise_identical() {
     let (s0, _) = run_scene(2, 0.5, &[]);
     assert!(s0 != s1, "the effects changed nothing");
 }
+
+/// Speeds run at once give the same bits as one speed after another on one thread, in the plan's order.
+/// Two threads, three speeds: the longest (0.95 rev/s, ~2900 steps) runs beside the two short ones in
+/// turn, then takes both threads for its last ~2000 steps once the other worker has run out of speeds.
+#[test]
+fn speeds_at_once_give_the_same_results_as_one_after_another() {
+    use grist::protocol::{RunPlan, run_protocol};
+    let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
+    scene.file.deposition.max_time_s = 0.15;
+    let plan = RunPlan { speeds_rev_per_s: vec![1.58, 0.95, 1.27], spinup_revs: 0.0, measure_revs: vec![0.02, 0.10, 0.02] };
+    let run = |threads: usize| {
+        let mut opts = RunOptions::from_scene(&scene);
+        opts.threads = Some(threads);
+        run_protocol(&scene, &LawRegistry::default(), &plan, &opts, None, None).unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!((one.speeds_at_once, two.speeds_at_once), (1, 2));
+    assert_eq!((one.threads_taken_over, two.threads_taken_over), (0, 1), "the long speed took over the second thread");
+    let key = |r: &grist::protocol::SpeedResult| {
+        let trace: Vec<(u64, u64)> = r.torque_trace.iter().map(|(t, m)| (t.to_bits(), m.to_bits())).collect();
+        (r.rev_per_s.to_bits(), r.power_w.to_bits(), r.steps, r.bonds_at_end, trace)
+    };
+    let a: Vec<_> = one.results.iter().map(key).collect();
+    let b: Vec<_> = two.results.iter().map(key).collect();
+    assert_eq!(a.len(), 3);
+    assert_eq!(one.results[1].rev_per_s, 0.95, "results in the plan's order");
+    assert!(a == b, "speeds at once differ from one after another");
+}

@@ -25,6 +25,13 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     let n = snap.particles.len();
     let omega = 2.0 * std::f64::consts::PI * args.speed;
     let mut best = vec![f64::INFINITY; args.threads.len()];
+    let side_by_side = *args.threads.iter().max().unwrap_or(&1);
+    let mut at_once = if args.at_once && side_by_side >= 2 {
+        (0..side_by_side).map(|_| crate::protocol::build_sim(&scene, &registry)).collect::<Result<Vec<_>, _>>()?
+    } else {
+        Vec::new()
+    };
+    let mut best_at_once = f64::INFINITY;
     let mut profiles = vec![StepProfile::default(); args.threads.len()];
     let (mut rebuilds, mut timed) = (0u64, 0u64);
     for _ in 0..args.repeat.max(1) {
@@ -44,6 +51,9 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
                 best[k] = took;
                 profiles[k] = sim.world.resource::<StepProfile>().clone();
             }
+        }
+        if !at_once.is_empty() {
+            best_at_once = best_at_once.min(time_side_by_side(&mut at_once, &snap, omega, args.steps)?);
         }
     }
     let mut profile = sim.world.resource_mut::<StepProfile>();
@@ -69,10 +79,51 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
         );
         csv += &format!("{},{},{},{},{},{},{}\n", scene.file.name, n, t, args.steps, best[k], rate, rss);
     }
+    if !at_once.is_empty() {
+        let k = args.threads.iter().position(|&t| t == side_by_side).expect("the largest count is in the list");
+        let rate = (side_by_side * n) as f64 * args.steps as f64 / best_at_once;
+        println!(
+            "{side_by_side} simulations side by side, 1 thread each: {best_at_once:.3} s, {:.3} M particle-steps/s summed, {:.2} × one simulation on {side_by_side} threads",
+            rate / 1e6,
+            rate / (n as f64 * args.steps as f64 / best[k])
+        );
+    }
     if args.profile {
         print_profiles(&args.threads, &profiles);
     }
     append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// `grist bench --at-once`: every simulation restored from the bed and warmed up on its own thread, then
+/// all step `steps` at once; the wall time from the common start to the last one's end \[s\].
+fn time_side_by_side(sims: &mut [crate::Sim], snap: &crate::protocol::Snapshot, omega: f64, steps: u64) -> Result<f64, RunError> {
+    let start = std::sync::Barrier::new(sims.len() + 1);
+    std::thread::scope(|s| {
+        let runs: Vec<_> = sims
+            .iter_mut()
+            .map(|sim| {
+                let start = &start;
+                s.spawn(move || -> Result<(), RunError> {
+                    let ready = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        snap.restore(sim).map_err(RunError::Other)?;
+                        sim.set_threads(Some(1)).map_err(RunError::Other)?;
+                        sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+                        sim.run_steps(200).map_err(RunError::from) // the same warm-up as above
+                    }));
+                    start.wait(); // wait even after a failure or a panic, so the others are not stuck
+                    ready.unwrap_or_else(|p| std::panic::resume_unwind(p))?;
+                    sim.run_steps(steps)?;
+                    Ok(())
+                })
+            })
+            .collect();
+        start.wait();
+        let t0 = std::time::Instant::now();
+        for r in runs {
+            r.join().expect("a benchmark thread panicked")?;
+        }
+        Ok(t0.elapsed().as_secs_f64())
+    })
 }
 
 /// The `--profile` table: µs per step of every schedule set (and its share), one column per thread count.

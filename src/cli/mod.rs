@@ -77,7 +77,8 @@ pub struct RunArgs {
     /// `mixing.paper_protocol_time_s` seconds.
     #[arg(long)]
     pub paper_protocol: bool,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores). With two or more, up to that many speeds run at once, each
+    /// on its share (same results)
     #[arg(long)]
     pub threads: Option<usize>,
     /// Output folder for power.csv and report.json (default: `out`, or the case folder with `--case`).
@@ -101,7 +102,8 @@ pub struct RunArgs {
     /// Draw power.svg/png and torque.svg/png into the output folder after the run.
     #[arg(long)]
     pub plot: bool,
-    /// Write OUT/checkpoint.bin every SECONDS of simulated mixing time and after every speed.
+    /// Write OUT/checkpoint.bin every SECONDS of simulated mixing time and after every speed (it holds
+    /// every speed running at the time)
     #[arg(long, allow_negative_numbers = true)]
     pub checkpoint_every: Option<f64>,
     /// Stop right after the first mid-speed checkpoint (for tests and for jobs that must end early).
@@ -294,6 +296,10 @@ pub struct BenchArgs {
     /// Also print the time per step of every schedule set (each set's systems, timed by markers).
     #[arg(long)]
     pub profile: bool,
+    /// Also time the largest thread count as that many simulations side by side, one thread each (how
+    /// `grist run` mixes its speeds), and print their summed rate
+    #[arg(long)]
+    pub at_once: bool,
 }
 
 /// Run the CLI; the error is printed by `main`, which exits non-zero.
@@ -584,9 +590,9 @@ fn resume(args: ResumeArgs) -> Result<(), RunError> {
         "resuming {} from {}: {} of {} speeds done{}",
         scene.file.name,
         args.checkpoint.display(),
-        c.completed.len(),
+        c.completed.iter().flatten().count(),
         c.plan.speeds_rev_per_s.len(),
-        c.current.as_ref().map(|(_, p)| format!(", {} rev/s at step {}", p.rev_per_s, p.done_steps)).unwrap_or_default()
+        c.current.iter().map(|(_, _, p)| format!(", {} rev/s at step {}", p.rev_per_s, p.done_steps)).collect::<String>()
     );
     let threads = args.threads.unwrap_or_else(rayon::current_num_threads);
     let plan = c.plan.clone();

@@ -1,5 +1,6 @@
 //! Checkpoints of a whole run: the bonded bed, the speeds already done, and the state part-way through
-//! the current speed, so `grist resume` continues bitwise-identically to an uninterrupted run.
+//! each speed that was running (several run at once), so `grist resume` continues bitwise-identically to
+//! an uninterrupted run.
 //!
 //! The file (postcard) carries a format version, grist's version and a hash of the whole scene file; it
 //! is written atomically (temporary file, then rename). A checkpoint of another format, of a changed
@@ -15,7 +16,7 @@ use super::snapshot::Snapshot;
 use crate::scene::Scene;
 
 /// Version of the checkpoint layout; bump it when the layout or the meaning of a field changes.
-pub const CHECKPOINT_FORMAT: u32 = 3;
+pub const CHECKPOINT_FORMAT: u32 = 4;
 
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"GRISTCKP";
@@ -32,9 +33,10 @@ pub struct Checkpoint {
     pub deposition: DepositionStats,
     pub bed: BedFacts,
     pub bed_snapshot: Snapshot,
-    pub completed: Vec<SpeedResult>,
-    /// The state part-way through speed `completed.len()`, if any.
-    pub current: Option<(Snapshot, MixProgress)>,
+    /// The result of each of the plan's speeds, in the plan's order (None: not finished).
+    pub completed: Vec<Option<SpeedResult>>,
+    /// The states part-way through speeds, with the speed's index in the plan.
+    pub current: Vec<(usize, Snapshot, MixProgress)>,
 }
 
 /// Hash of everything in a scene (any change makes a checkpoint stale).
@@ -49,8 +51,8 @@ impl Checkpoint {
         deposition: &DepositionStats,
         bed: &BedFacts,
         bed_snapshot: &Snapshot,
-        completed: &[SpeedResult],
-        current: Option<(Snapshot, MixProgress)>,
+        completed: &[Option<SpeedResult>],
+        current: Vec<(usize, Snapshot, MixProgress)>,
     ) -> Self {
         Self {
             format: CHECKPOINT_FORMAT,
@@ -91,8 +93,17 @@ impl Checkpoint {
         }
         let c: Checkpoint =
             postcard::from_bytes(&bytes[12..]).map_err(|e| format!("{}: the checkpoint is corrupt or truncated ({e})", path.display()))?;
-        if c.current.as_ref().is_some_and(|(s, _)| s.key != c.bed_snapshot.key) {
-            return Err(format!("{}: the checkpoint is inconsistent (its states come from different beds)", path.display()));
+        let n = c.plan.speeds_rev_per_s.len();
+        let consistent = c.completed.len() == n
+            && c.plan.measure_revs.len() == n
+            && c.current.iter().all(|(k, s, p)| {
+                *k < n && c.completed[*k].is_none() && s.key == c.bed_snapshot.key && p.rev_per_s == c.plan.speeds_rev_per_s[*k]
+            });
+        if !consistent {
+            return Err(format!(
+                "{}: the checkpoint is inconsistent (its speeds do not match its plan, or its states come from different beds)",
+                path.display()
+            ));
         }
         Ok(c)
     }

@@ -83,12 +83,13 @@ pub struct RunReport {
     pub bed: BedFacts,
     pub deposition: DepositionStats,
     pub speeds: Vec<SpeedRow>,
-    /// Wall-clock time of all the mixing runs together \[s\] (speeds run at once overlap, so this is
-    /// less than the sum of the speeds' `wall_time_s`).
+    /// Wall-clock time of the mixing runs together \[s\] (speeds run at once overlap, so this is less
+    /// than the sum of the speeds' `wall_time_s`; after `grist resume`, the time since resuming). Each
+    /// speed's own `particle_steps_per_s` was measured while it shared the machine with the others.
     #[serde(default)]
     pub mixing_wall_time_s: f64,
     /// How many speeds ran at once (1: one after another).
-    #[serde(default)]
+    #[serde(default = "one")]
     pub speeds_at_once: usize,
 }
 
@@ -216,6 +217,10 @@ impl RunReport {
         let json = serde_json::to_string_pretty(self).map_err(|e| format!("cannot encode report: {e}"))?;
         write_atomic(&dir.join("report.json"), json.as_bytes())
     }
+}
+
+fn one() -> usize {
+    1
 }
 
 /// Write a file through a temporary name and a rename, so readers never see half a file.

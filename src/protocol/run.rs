@@ -400,10 +400,14 @@ pub fn mix_from(
         }
         let end = if done < spin_steps { spin_steps } else { total };
         let n = next(done, end);
-        if let Some(share) = &opts.thread_share
-            && share.per_sim() > sim.threads()
-        {
-            sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
+        if let Some(share) = &opts.thread_share {
+            if share.stopped() {
+                return Err(RunError::Other(format!("{rev_per_s} rev/s stopped at step {done}: another speed failed")));
+            }
+            if share.per_sim() > sim.threads() {
+                sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
+                share.note_taken_over();
+            }
         }
         sim.run_steps(n)?;
         done += n;
@@ -483,19 +487,22 @@ pub struct RunOutcome {
     pub deposition: DepositionStats,
     pub law: &'static str,
     pub results: Vec<SpeedResult>,
-    /// Wall-clock time of the mixing runs together (speeds at once overlap) \[s\].
+    /// Wall-clock time of the mixing runs of this call together (speeds at once overlap; after a resume,
+    /// the time since resuming) \[s\].
     pub mixing_wall_time_s: f64,
     /// How many speeds ran at once (1: one after another).
     pub speeds_at_once: usize,
+    /// Speeds that took over the threads of a worker that had run out of speeds, part-way through.
+    pub threads_taken_over: usize,
 }
 
 /// The whole protocol: deposit and bond (or load the bed), then every speed of `plan` from that bed;
 /// with `checkpoint`, state is saved every `opts.checkpoint_every_s` of mixing and after every speed.
 /// `resume` continues from a checkpoint of the same scene and plan.
 ///
-/// With two or more threads and two or more speeds left, and no checkpoint to keep, the speeds run at
-/// once, each on its share of the threads ([`super::speeds_at_once`]); the results are the same bits.
-/// Checkpoints keep the speeds one after another: a checkpoint holds one speed part-way.
+/// Each speed is a simulation of its own. With two or more threads and two or more speeds left, the
+/// speeds run at once, each on its share of the threads ([`super::speeds_at_once`]); the results are
+/// the same bits. A checkpoint then holds every running speed's state part-way.
 pub fn run_protocol(
     scene: &Scene,
     registry: &LawRegistry,
@@ -505,78 +512,84 @@ pub fn run_protocol(
     resume: Option<super::checkpoint::Checkpoint>,
 ) -> Result<RunOutcome, RunError> {
     use super::checkpoint::Checkpoint;
-    let (mut sim, snap, dep, bed, mut results, mut current) = match resume {
+    use super::speeds_at_once::{Hooks, SpeedJob, mix_speeds};
+    let n = plan.speeds_rev_per_s.len();
+    let (law, snap, dep, bed, completed, mut running) = match resume {
         Some(c) => {
-            let mut sim = build_sim(scene, registry)?;
-            sim.set_threads(opts.threads).map_err(RunError::Other)?;
-            (sim, c.bed_snapshot, c.deposition, c.bed, c.completed, c.current)
+            let law = build_sim(scene, registry)?.world.resource::<ActiveLaw>().name;
+            (law, c.bed_snapshot, c.deposition, c.bed, c.completed, c.current)
         }
         None => {
             let (sim, snap, dep) = deposit_and_bond(scene, registry, opts)?;
             let bed = crate::protocol::report::BedFacts::measure(scene, sim.world.resource::<ParticleCache>());
-            (sim, snap, dep, bed, Vec::new(), None)
+            (sim.world.resource::<ActiveLaw>().name, snap, dep, bed, vec![None; n], Vec::new())
         }
     };
-    let law = sim.world.resource::<ActiveLaw>().name;
-    let save = |results: &[SpeedResult], current: Option<(Snapshot, MixProgress)>| -> Result<(), RunError> {
+    let jobs: Vec<SpeedJob> = (0..n)
+        .filter(|&k| completed[k].is_none())
+        .map(|k| SpeedJob {
+            index: k,
+            rev_per_s: plan.speeds_rev_per_s[k],
+            measure_revs: plan.measure_revs[k],
+            resume: running.iter().position(|(i, _, _)| *i == k).map(|j| {
+                let (_, state, progress) = running.swap_remove(j);
+                (state, progress)
+            }),
+        })
+        .collect();
+    // what a checkpoint holds: the results so far and each running speed's last saved state
+    let state = std::sync::Mutex::new((completed, std::collections::BTreeMap::<usize, (Snapshot, MixProgress)>::new()));
+    for job in &jobs {
+        if let Some((s, p)) = &job.resume {
+            state.lock().expect("not poisoned").1.insert(job.index, (s.clone(), p.clone()));
+        }
+    }
+    let save = |st: &(Vec<Option<SpeedResult>>, std::collections::BTreeMap<usize, (Snapshot, MixProgress)>)| -> Result<(), RunError> {
         let Some(path) = checkpoint else { return Ok(()) };
-        let c = Checkpoint::new(scene, plan, &dep, &bed, &snap, results, current);
-        c.save(path).map_err(RunError::Other)?;
-        tracing::info!(file = %path.display(), speeds_done = results.len(), "checkpoint written");
+        let current = st.1.iter().map(|(k, (s, p))| (*k, s.clone(), p.clone())).collect();
+        Checkpoint::new(scene, plan, &dep, &bed, &snap, &st.0, current).save(path).map_err(RunError::Other)?;
+        tracing::info!(file = %path.display(), speeds_done = st.0.iter().flatten().count(), "checkpoint written");
         Ok(())
     };
-    let total_threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
-    let mixing_started = Instant::now();
-    let mut at_once = 1;
-    for k in results.len()..plan.speeds_rev_per_s.len() {
-        let left = plan.speeds_rev_per_s.len() - k;
-        if checkpoint.is_none() && current.is_none() && total_threads >= 2 && left >= 2 {
-            drop(sim);
-            let jobs: Vec<super::speeds_at_once::SpeedJob> = (k..plan.speeds_rev_per_s.len())
-                .map(|i| super::speeds_at_once::SpeedJob { rev_per_s: plan.speeds_rev_per_s[i], measure_revs: plan.measure_revs[i] })
-                .collect();
-            let mut o = opts.clone();
-            o.spinup_revs = plan.spinup_revs;
-            at_once = total_threads.min(left);
-            results.extend(super::speeds_at_once::mix_speeds(scene, registry, &snap, &jobs, &o, total_threads)?);
-            break;
+    let on_checkpoint = |k: usize, sim: &mut Sim, p: &MixProgress| -> Result<(), RunError> {
+        let captured = Snapshot::capture(sim, snap.key);
+        {
+            let mut st = state.lock().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+            st.1.insert(k, (captured, p.clone()));
+            save(&st)?;
         }
-        let speed = plan.speeds_rev_per_s[k];
-        let mut o = opts.clone();
-        o.spinup_revs = plan.spinup_revs;
-        o.measure_revs = plan.measure_revs[k];
-        let key = snap.key;
-        let done_so_far = results.clone();
-        let mut hook = |sim: &mut Sim, p: &MixProgress| -> Result<(), RunError> {
-            let state = Snapshot::capture(sim, key);
-            save(&done_so_far, Some((state, p.clone())))?;
-            if opts.stop_after_checkpoint {
-                return Err(RunError::Other(format!("stopped after a checkpoint at {speed} rev/s, step {} (as asked)", p.done_steps)));
-            }
-            Ok(())
-        };
-        let r = match current.take() {
-            Some((state, progress)) => {
-                if progress.rev_per_s != speed {
-                    return Err(RunError::Other(format!(
-                        "checkpoint is part-way through {} rev/s but the plan's next speed is {speed} rev/s",
-                        progress.rev_per_s
-                    )));
-                }
-                mix_from(&mut sim, scene, MixStart::Resume { state: &state, progress: &progress }, speed, &o, &mut hook)?
-            }
-            None => mix_from(&mut sim, scene, MixStart::Bed(&snap), speed, &o, &mut hook)?,
-        };
-        tracing::info!(rev_per_s = speed, power_w = r.power_w, "speed done");
-        results.push(r);
-        save(&results, None)?;
+        if opts.stop_after_checkpoint {
+            return Err(RunError::Other(format!(
+                "stopped after a checkpoint at {} rev/s, step {} (as asked)",
+                plan.speeds_rev_per_s[k], p.done_steps
+            )));
+        }
+        Ok(())
+    };
+    let on_done = |k: usize, r: &SpeedResult| -> Result<(), RunError> {
+        let mut st = state.lock().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+        st.0[k] = Some(r.clone());
+        st.1.remove(&k);
+        save(&st)
+    };
+    let total_threads = opts.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let mut o = opts.clone();
+    o.spinup_revs = plan.spinup_revs;
+    let started = Instant::now();
+    let hooks = Hooks { checkpoint: &on_checkpoint, done: &on_done };
+    let mixed = mix_speeds(scene, registry, &snap, &jobs, &o, total_threads, &hooks)?;
+    let mixing_wall_time_s = started.elapsed().as_secs_f64();
+    let (mut completed, _) = state.into_inner().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+    for (job, r) in jobs.iter().zip(mixed.results) {
+        completed[job.index] = Some(r);
     }
     Ok(RunOutcome {
         bed,
         deposition: dep,
         law,
-        results,
-        mixing_wall_time_s: mixing_started.elapsed().as_secs_f64(),
-        speeds_at_once: at_once,
+        results: completed.into_iter().map(|r| r.expect("every speed done")).collect(),
+        mixing_wall_time_s,
+        speeds_at_once: mixed.at_once,
+        threads_taken_over: mixed.taken_over,
     })
 }
