@@ -353,7 +353,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             }
         }
     }
-    say(p, &format!("running {} mixing simulations ({} in parallel, cached in {:?})", jobs.len(), o.jobs.parallel, o.jobs.cache_dir));
+    let cache = o.jobs.cache_dir.as_ref().map_or_else(|| "not cached".to_string(), |d| format!("cached in {}", d.display()));
+    say(p, &format!("running {} mixing simulations ({} in parallel, {cache})", jobs.len(), o.jobs.parallel));
     let points = run_jobs(scene, &jobs, &o.jobs)?;
     let cached = points.iter().filter(|x| x.from_cache).count();
     // Realization noise: batch means see only the noise within one run; the replicate shows how much a
