@@ -57,6 +57,13 @@ pub struct Audit {
     /// Pooled relative difference of a replicate baseline (realization noise), the floor of every σ.
     #[serde(default)]
     pub replicate_rel_noise: f64,
+    /// Simulation σ (floored by the realization noise) / measurement σ, per speed.
+    #[serde(default)]
+    pub sim_to_meas_noise: Vec<f64>,
+    /// Set when the simulation's noise exceeds the measurement's at half the speeds or more: a wrong
+    /// effect can then fit within the noise, so the verdict says so and how long to run instead.
+    #[serde(default)]
+    pub noise_caution: Option<String>,
     /// Human-readable findings.
     pub findings: Vec<String>,
 }
@@ -232,8 +239,27 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         measure_revs: o.jobs.measure_revs,
         rel_sim_noise: rel,
         replicate_rel_noise: 0.0,
+        sim_to_meas_noise: Vec::new(),
+        noise_caution: None,
         findings,
     }
+}
+
+/// The caution of [`Audit::noise_caution`]: with σ_sim/σ_meas per speed, `None` while the simulation's noise
+/// exceeds the measurement's at fewer than half the speeds; otherwise the message, with the revolutions that
+/// would bring every speed's simulation σ down to its measurement σ (σ falls as 1/√revolutions).
+pub fn noise_caution(ratio: &[f64], measure_revs: f64) -> Option<String> {
+    let over = ratio.iter().filter(|r| **r > 1.0).count();
+    if ratio.is_empty() || 2 * over < ratio.len() {
+        return None;
+    }
+    let worst = ratio.iter().cloned().fold(0.0, f64::max);
+    Some(format!(
+        "the simulation's noise exceeds the measurement's at {over} of {} speeds (up to {worst:.1} ×): a wrong effect can fit within it; \
+         measure about {:.0} rev per speed (--measure-revs) to bring every speed down to the measurement's σ",
+        ratio.len(),
+        (measure_revs * worst * worst).ceil()
+    ))
 }
 
 fn residuals(measured: &[MeasuredPoint], base: &[SimPoint], sigma: &[f64]) -> Residuals {
@@ -398,6 +424,12 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         points[..n].iter().zip(replicate).map(|(a, b)| format!("{:+.1} %", 100.0 * (b.power_w - a.power_w) / a.power_w)).collect::<Vec<_>>().join(", "),
         100.0 * rel_rep
     ));
+
+    audit.sim_to_meas_noise = o.measured.iter().zip(base).map(|(m, b)| b.std_err_w / m.std_w.max(1e-12)).collect();
+    audit.noise_caution = noise_caution(&audit.sim_to_meas_noise, o.jobs.measure_revs);
+    if let Some(c) = &audit.noise_caution {
+        audit.findings.push(c.clone());
+    }
     say(p, "\n1. audit");
     for f in &audit.findings {
         say(p, &format!("   - {f}"));
@@ -493,6 +525,9 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     say(p, &format!("   {}", verdict.reason));
     if let Some(a) = &verdict.advice {
         say(p, &format!("   to separate them: {a}"));
+    }
+    if let (Some(c), VerdictKind::Named | VerdictKind::Ambiguous | VerdictKind::Partial) = (&audit.noise_caution, &verdict.kind) {
+        say(p, &format!("   caution (audit): {c}"));
     }
 
     // step 6: add the named (or dominant partial) effect and run it with a new seed
@@ -674,4 +709,21 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
     });
     write_atomic(&o.out_dir.join("truth.json"), serde_json::to_string_pretty(&truth).expect("json").as_bytes()).map_err(RunError::Other)?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::noise_caution;
+
+    /// The paper data's σ_sim/σ_meas: 1-rev runs (2.2–4.0 ×) warrant the caution and 16 rev (1 · 4.0²);
+    /// 3-rev runs (above 1 at two of five speeds) do not.
+    #[test]
+    fn noise_caution_when_the_simulation_is_noisier_than_the_measurement_at_half_the_speeds() {
+        let one_rev = [2.23, 3.95, 1.77, 1.97, 2.47];
+        let c = noise_caution(&one_rev, 1.0).expect("caution");
+        assert!(c.contains("5 of 5 speeds") && c.contains("about 16 rev"), "{c}");
+        assert_eq!(noise_caution(&[0.80, 0.83, 0.66, 1.07, 1.46], 3.0), None);
+        assert!(noise_caution(&[1.5, 1.2, 0.5, 0.4], 2.0).is_some(), "two of four is half");
+        assert_eq!(noise_caution(&[], 1.0), None);
+    }
 }
