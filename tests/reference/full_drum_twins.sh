@@ -3,19 +3,22 @@
 # scene (tests/discovery.rs). Not part of CI: ~1 h on 2 cores from an empty cache, minutes when the
 # signature runs of `grist discover scenes/drum_15pct.ron` are already cached.
 # Usage: tests/reference/full_drum_twins.sh OUT_DIR [GRIST] [NAME ...]   (NAME: run only these experiments)
+# RUN_FLAGS="--spinup-revs 0.5 --measure-revs 3" passes run-length flags to both `twin` and `discover`
+# (the default is the scene's 0.5 + 1 rev).
 set -euo pipefail
 out=${1:?usage: full_drum_twins.sh OUT_DIR [GRIST]}
 grist=${2:-target/release/grist}
 scene=scenes/drum_15pct.ron
 mkdir -p "$out"
 only=("${@:3}")
+read -r -a run_flags <<< "${RUN_FLAGS:-}"
 run() { # name, hide, extra discover flags...
   local name=$1 hide=$2; shift 2
   if [ ${#only[@]} -gt 0 ] && [[ ! " ${only[*]} " =~ " $name " ]]; then return; fi
   echo "== $name: hide '$hide' $*"
   local t0=$SECONDS
-  "$grist" twin "$scene" --hide "$hide" --noise 0.03 --seed 11 --out "$out/$name/twin" > "$out/$name/twin.log" 2>&1
-  "$grist" discover "$scene" --measured "$out/$name/twin/measured.csv" --out "$out/$name/discover" "$@" > "$out/$name/discover.log" 2>&1
+  "$grist" twin "$scene" --hide "$hide" --noise 0.03 --seed 11 "${run_flags[@]}" --out "$out/$name/twin" > "$out/$name/twin.log" 2>&1
+  "$grist" discover "$scene" --measured "$out/$name/twin/measured.csv" --out "$out/$name/discover" "${run_flags[@]}" "$@" > "$out/$name/discover.log" 2>&1
   grep -E "^verdict|mean \|rel. error\|: baseline" "$out/$name/discover.log"
   echo "   ($((SECONDS - t0)) s)"
 }
