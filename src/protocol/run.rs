@@ -406,7 +406,9 @@ pub fn mix_from(
             }
             if share.per_sim() > sim.threads() {
                 sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
-                share.note_taken_over();
+                if done > 0 {
+                    share.note_taken_over();
+                }
             }
         }
         sim.run_steps(n)?;
@@ -516,7 +518,8 @@ pub fn run_protocol(
     let n = plan.speeds_rev_per_s.len();
     let (law, snap, dep, bed, completed, mut running) = match resume {
         Some(c) => {
-            let law = build_sim(scene, registry)?.world.resource::<ActiveLaw>().name;
+            // the law plugin alone names it: no walls or particles needed
+            let law = super::build::build_empty(scene, registry)?.world.resource::<ActiveLaw>().name;
             (law, c.bed_snapshot, c.deposition, c.bed, c.completed, c.current)
         }
         None => {
@@ -551,10 +554,13 @@ pub fn run_protocol(
         tracing::info!(file = %path.display(), speeds_done = st.0.iter().flatten().count(), "checkpoint written");
         Ok(())
     };
+    fn poisoned<E>(_: E) -> RunError {
+        RunError::Other("a speed failed while saving a checkpoint".into())
+    }
     let on_checkpoint = |k: usize, sim: &mut Sim, p: &MixProgress| -> Result<(), RunError> {
         let captured = Snapshot::capture(sim, snap.key);
         {
-            let mut st = state.lock().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+            let mut st = state.lock().map_err(poisoned)?;
             st.1.insert(k, (captured, p.clone()));
             save(&st)?;
         }
@@ -567,7 +573,7 @@ pub fn run_protocol(
         Ok(())
     };
     let on_done = |k: usize, r: &SpeedResult| -> Result<(), RunError> {
-        let mut st = state.lock().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+        let mut st = state.lock().map_err(poisoned)?;
         st.0[k] = Some(r.clone());
         st.1.remove(&k);
         save(&st)
@@ -579,7 +585,7 @@ pub fn run_protocol(
     let hooks = Hooks { checkpoint: &on_checkpoint, done: &on_done };
     let mixed = mix_speeds(scene, registry, &snap, &jobs, &o, total_threads, &hooks)?;
     let mixing_wall_time_s = started.elapsed().as_secs_f64();
-    let (mut completed, _) = state.into_inner().map_err(|_| RunError::Other("a speed failed while saving a checkpoint".into()))?;
+    let (mut completed, _) = state.into_inner().map_err(poisoned)?;
     for (job, r) in jobs.iter().zip(mixed.results) {
         completed[job.index] = Some(r);
     }

@@ -46,7 +46,7 @@ impl ThreadShare {
         self.stop.load(Ordering::Relaxed)
     }
 
-    /// Count a simulation that took over threads part-way through a speed.
+    /// Count a simulation that took over threads part-way through a speed (not at its start).
     pub fn note_taken_over(&self) {
         self.taken_over.fetch_add(1, Ordering::Relaxed);
     }
@@ -139,13 +139,14 @@ pub fn mix_speeds(
                 let _guard = StopOnPanic(&share);
                 let outcome = (|| -> Result<(), RunError> {
                     let mut sim = build_sim(scene, registry)?;
+                    // once: the share only grows, and `mix_from` takes up any growth at its next chunk
+                    sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         if i >= order.len() || share.stopped() {
                             return Ok(());
                         }
                         let job = &jobs[order[i]];
-                        sim.set_threads(Some(share.per_sim())).map_err(RunError::Other)?;
                         let mut o = opts.clone();
                         o.measure_revs = job.measure_revs;
                         o.thread_share = Some(share.clone());
