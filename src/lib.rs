@@ -24,6 +24,7 @@ pub mod protocol;
 pub mod scene;
 pub mod schedule;
 pub mod sim;
+pub mod simd;
 pub mod sweep;
 
 pub use sim::{Sim, SimPlugin};
