@@ -24,7 +24,6 @@ pub mod protocol;
 pub mod scene;
 pub mod schedule;
 pub mod sim;
-pub mod simd;
 pub mod sweep;
 
 pub use sim::{Sim, SimPlugin};

@@ -61,13 +61,12 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     let mut csv = String::new();
     let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
     println!(
-        "{} particles, {} steps at {} rev/s, best of {}; a Verlet rebuild every {:.1} steps; {} kernels",
+        "{} particles, {} steps at {} rev/s, best of {}; a Verlet rebuild every {:.1} steps",
         n,
         args.steps,
         args.speed,
         args.repeat,
-        timed as f64 / rebuilds.max(1) as f64,
-        crate::simd::kernels().name()
+        timed as f64 / rebuilds.max(1) as f64
     );
     for (k, &t) in args.threads.iter().enumerate() {
         let rate = n as f64 * args.steps as f64 / best[k];

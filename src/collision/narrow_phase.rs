@@ -78,16 +78,14 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // step's normal, which the entry holds until then): here it only stops being new. An entry without a
     // contact (ended, or held by an effect) becomes a new contact when its pair touches again.
     // A plain loop: most entries only have their one-byte flag set, too little work to share out.
-    crate::wide!({
-        for ((pair, touch), contact) in pc.pair.iter().zip(pc.touch.iter_mut()).zip(pc.contact.iter_mut()) {
-            if touch.is_real() {
-                *touch = Touch::Existing;
-            } else if let Some((normal, overlap_m)) = touching(pair) {
-                *touch = Touch::New;
-                *contact = PairPoint { normal, overlap_m };
-            }
+    for ((pair, touch), contact) in pc.pair.iter().zip(pc.touch.iter_mut()).zip(pc.contact.iter_mut()) {
+        if touch.is_real() {
+            *touch = Touch::Existing;
+        } else if let Some((normal, overlap_m)) = touching(pair) {
+            *touch = Touch::New;
+            *contact = PairPoint { normal, overlap_m };
         }
-    });
+    }
     // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
     // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
     assert_eq!(pc.of_slot.len(), list.pairs.len(), "PairContacts::of_slot is not aligned with the Verlet list");
@@ -100,7 +98,7 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     let fresh: Vec<Vec<u32>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
         .into_par_iter()
         .enumerate()
-        .map(|(chunk, (pairs, of_slot))| crate::wide!({
+        .map(|(chunk, (pairs, of_slot))| {
             let mut out = Vec::new();
             for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
                 if e == NO_ENTRY && touching(pair).is_some() {
@@ -108,7 +106,7 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
                 }
             }
             out
-        }))
+        })
         .collect();
     pc.reserve(fresh.iter().map(Vec::len).sum());
     for slot in fresh.into_iter().flatten() {
@@ -136,7 +134,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
     let old = &*wc;
     let chunks: Vec<Vec<WallEntry>> = (0..n.div_ceil(WALL_CHUNK))
         .into_par_iter()
-        .map(|chunk| crate::wide!({
+        .map(|chunk| {
             let mut out: Vec<WallEntry> = Vec::new();
             for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
                 let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
@@ -174,7 +172,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
                 }
             }
             out
-        }))
+        })
         .collect();
     // Exact allocations every step: refilling last step's arrays would keep the capacity of the largest list
     // ever held (the settled bed's, several times the mixing bed's) for the whole run.

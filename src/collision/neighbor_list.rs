@@ -228,7 +228,7 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
     let n = pos.len();
     let chunks: Vec<Vec<[u32; 2]>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|chunk| crate::wide!(search_chunk(&grid, skin, chunk * CHUNK..((chunk + 1) * CHUNK).min(n))))
+        .map(|chunk| search_chunk(&grid, skin, chunk * CHUNK..((chunk + 1) * CHUNK).min(n)))
         .collect();
     // the grid (~40 B per particle) is done with: free it before the sort's arrays are allocated
     drop(grid);
@@ -254,7 +254,6 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
 
 /// The pairs, as (lower, higher) index, that the particles at cell-order positions `ks` form with the later
 /// particles of their cell and with the particles of their 13 forward neighbour cells (see [`build_pairs`]).
-#[inline(always)]
 fn search_chunk(grid: &CellGrid, skin: f64, ks: std::ops::Range<usize>) -> Vec<[u32; 2]> {
     let [d0, d1, d2] = grid.dims;
     let row = |z: usize, y: usize| (z * d1 + y) * d0;

@@ -407,7 +407,7 @@ pub fn apply_contact_law<L: ContactLaw>(
         // to take, instead of the caller running both halves (2-thread drum bench 6.41–7.05 M
         // particle-steps/s against 5.45–6.56 M).
         .with_min_len(256 / GEOM_BLOCK)
-        .map(|(block, (pairs, touch, cps, hs, outs))| crate::wide!({
+        .map(|(block, (pairs, touch, cps, hs, outs))| {
             let mut prev = [None; GEOM_BLOCK];
             for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
                 if touch[k] != Touch::None {
@@ -436,14 +436,14 @@ pub fn apply_contact_law<L: ContactLaw>(
                 }
             }
             worst
-        }))
+        })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
     let wc = &mut *wc;
     let worst_wall = (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
         .into_par_iter()
         .enumerate()
         .with_min_len(256)
-        .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| crate::wide!({
+        .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| {
             if *touch == Touch::None {
                 return None;
             }
@@ -464,7 +464,7 @@ pub fn apply_contact_law<L: ContactLaw>(
                     None
                 }
             }
-        }))
+        })
         .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
     let worst = worse(worst_pair, worst_wall);
     health.note_overlap(worst, &pc.pair, &wc.particle, &wc.wall, c);

@@ -57,8 +57,6 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
 
 /// Particles per parallel task of the leapfrog.
 const BLOCK: usize = 512;
-/// Particles per parallel task of the force reduction.
-const REDUCE_CHUNK: usize = 256;
 /// Particles advanced side by side in [`advance_lanes`].
 const LANES: usize = 4;
 
@@ -226,39 +224,34 @@ pub fn integrate_leapfrog(
     pc.update_incidence(c.len());
     let pos = &c.pos;
     let pc = &*pc;
-    (c.force.par_chunks_mut(REDUCE_CHUNK), c.torque.par_chunks_mut(REDUCE_CHUNK)).into_par_iter().enumerate().for_each(|(b, (fs, ts))| {
-        crate::wide!({
-            for (k, (f_out, t_out)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
-                let p = b * REDUCE_CHUNK + k;
-                let mut f = DVec3::ZERO;
-                let mut t = DVec3::ZERO;
-                let xp = pos[p];
-                // Entries without a contact hold zeros (see `PairContacts::out`) and are added as such. Partners
-                // in ascending order: those below p (p is body 2), then above.
-                for &item in pc.incidence.of(p) {
-                    let e = (item & !BODY1) as usize;
-                    let o = &pc.out[e];
-                    if item & BODY1 == 0 {
-                        // t2 = (x1 − x2) × f2 − t1
-                        let other = pc.pair[e][0] as usize;
-                        f += o.force2;
-                        t += (pos[other] - xp).cross(o.force2) - o.torque1;
-                    } else {
-                        f -= o.force2;
-                        t += o.torque1;
-                    }
-                }
-                for k in wc.of(p) {
-                    if wc.touch[k].is_real() {
-                        let fk = wc.force[k];
-                        f += fk;
-                        t += (wc.point[k] - xp).cross(fk) + wc.moment[k];
-                    }
-                }
-                *f_out = f;
-                *t_out = t;
+    (&mut c.force, &mut c.torque).into_par_iter().enumerate().with_min_len(256).for_each(|(p, (f_out, t_out))| {
+        let mut f = DVec3::ZERO;
+        let mut t = DVec3::ZERO;
+        let xp = pos[p];
+        // Entries without a contact hold zeros (see `PairContacts::out`) and are added as such. Partners
+        // in ascending order: those below p (p is body 2), then above.
+        for &item in pc.incidence.of(p) {
+            let e = (item & !BODY1) as usize;
+            let o = &pc.out[e];
+            if item & BODY1 == 0 {
+                // t2 = (x1 − x2) × f2 − t1
+                let other = pc.pair[e][0] as usize;
+                f += o.force2;
+                t += (pos[other] - xp).cross(o.force2) - o.torque1;
+            } else {
+                f -= o.force2;
+                t += o.torque1;
             }
-        })
+        }
+        for k in wc.of(p) {
+            if wc.touch[k].is_real() {
+                let fk = wc.force[k];
+                f += fk;
+                t += (wc.point[k] - xp).cross(fk) + wc.moment[k];
+            }
+        }
+        *f_out = f;
+        *t_out = t;
     });
     // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`).
     let bad = (
@@ -274,7 +267,7 @@ pub fn integrate_leapfrog(
     )
         .into_par_iter()
         .enumerate()
-        .filter_map(|(b, (x, v, w, q, f, t, m, i, k))| crate::wide!({
+        .filter_map(|(b, (x, v, w, q, f, t, m, i, k))| {
             let mut bad = None;
             for l in (0..x.len()).step_by(LANES) {
                 let e = (l + LANES).min(x.len());
@@ -285,7 +278,7 @@ pub fn integrate_leapfrog(
                 }
             }
             bad
-        }))
+        })
         .min();
     if let Some(p) = bad {
         health.fail(format!(

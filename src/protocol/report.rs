@@ -74,9 +74,6 @@ pub struct SpeedRow {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunReport {
     pub grist_version: String,
-    /// The hot kernels' copy this run used (`grist::simd`): "avx2" or "baseline". Same bits either way.
-    #[serde(default)]
-    pub kernels: String,
     pub scene: String,
     pub scene_file: String,
     pub contact_law: String,
@@ -115,7 +112,6 @@ impl RunReport {
             .collect();
         RunReport {
             grist_version: env!("CARGO_PKG_VERSION").to_string(),
-            kernels: crate::simd::kernels().name().to_string(),
             scene: scene.file.name.clone(),
             scene_file: scene.path.display().to_string(),
             contact_law: law.to_string(),
