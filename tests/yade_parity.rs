@@ -280,3 +280,46 @@ fn r10_critical_time_step_mass_and_inertia_match_yade() {
     assert_close("mass", m, y.get("r10.r0.005.mass"), 1e-14, 0.0);
     assert_close("inertia", 0.4 * m * R * R, y.get("r10.r0.005.inertia"), 1e-14, 0.0);
 }
+
+/// The Yade number of a slice case in `tests/reference/yade/slice/slice_power.out` (`power_w` of its `slice-yade`
+/// line at `speed`).
+fn yade_slice_power(case: &str, speed: f64) -> f64 {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/yade/slice/slice_power.out");
+    let text = std::fs::read_to_string(path).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with(&format!("case={case} slice-yade speed={speed} ")))
+        .unwrap_or_else(|| panic!("{path}: no slice-yade line for case {case} at {speed} rev/s"));
+    let field = line.split_whitespace().find_map(|w| w.strip_prefix("power_w=")).expect("power_w field");
+    field.parse().unwrap()
+}
+
+/// grist's mixing power on a slice variant: deposition, bonding, 0.5 rev spin-up, 3 revs measured (as slice_power.py).
+fn grist_slice_power(file: &str, speed: f64) -> f64 {
+    let path = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/yade/slice")).join(file);
+    let scene = grist::scene::load_scene(&path).unwrap();
+    let mut opts = grist::protocol::RunOptions::from_scene(&scene);
+    opts.threads = Some(2);
+    opts.spinup_revs = 0.5;
+    opts.measure_revs = 3.0;
+    let (mut sim, snap, _) = grist::protocol::deposit_and_bond(&scene, &grist::contact_laws::LawRegistry::default(), &opts).unwrap();
+    grist::protocol::mix_at(&mut sim, &scene, &snap, speed, &opts).unwrap().power_w
+}
+
+/// The whole protocol (deposition, bonds, agitated mixing) against Yade on the two-station slice, in the two
+/// cases where no grain wedges between the blade tips and the trough (tests/reference/yade/slice/README.md):
+/// a 15 mm tip gap, and the paper's 7 mm gap with a 20° trough. Yade builds the trough from facets and its own
+/// bed, so the runs are different realizations of the same model; the tolerances are about 3 × the combined
+/// standard error of the two 3-rev means (Yade's per-rev spread: 2.01/1.98/2.31 W and 3.08/3.09/3.03 W;
+/// grist's 1-s windows ±2 % and ±1 %). With the paper's 20 mm blades, 7 mm gap and 40° steel the engines
+/// part (grist 4.4 W, Yade 31.5 W at 0.95 rev/s): that wedge regime depends on Yade's facet trough and is
+/// documented there, not asserted.
+#[test]
+fn slice_power_without_wedging_matches_yade() {
+    for (file, case, tol) in [("grist_slice_gap15.ron", "gap15", 0.15), ("grist_slice_trough20.ron", "trough20", 0.06)] {
+        let yade = yade_slice_power(case, 0.95);
+        let grist = grist_slice_power(file, 0.95);
+        let rel = (grist - yade) / yade;
+        assert!(rel.abs() < tol, "{case}: grist {grist:.4} W, Yade {yade:.4} W ({:+.1} %, tolerance {:.0} %)", rel * 100.0, tol * 100.0);
+    }
+}
