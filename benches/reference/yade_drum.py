@@ -11,9 +11,15 @@
 import hashlib
 import math
 import os
+import sys
 import time
 
 from yade import ymport, utils
+
+# under `yade -x`, __file__ is yade's launcher: look next to the script as given on the command line, and in the cwd
+for _d in [os.path.dirname(os.path.abspath(a)) for a in sys.argv if a.endswith("yade_drum.py")] + [os.getcwd()]:
+    sys.path.insert(0, _d)
+import yade_scene  # noqa: E402  (materials, facets, spheres, engines)
 
 REF = os.environ.get("REF_DIR", os.getcwd())
 N = int(os.environ.get("BENCH_STEPS", "2000"))
@@ -25,37 +31,7 @@ DT = 3.58e-5  # Table III, fixed (scene time_step)
 
 def build_and_deposit():
     """Facets, spheres, engines; deposit; bond. Returns (sphere ids, facet count, info string)."""
-    # Materials (PHYSICS.md §1, §4): cohesive fragile grains, non-cohesive CohFrictMat steel walls
-    # (CohFrictPhys on wall contacts: same kn, ks, tan(phi) as FrictPhys, but correct facet torques).
-    grain = O.materials.append(CohFrictMat(young=20e6, poisson=0.3, density=2092.0, frictionAngle=math.radians(40.3),
-                                           isCohesive=True, normalCohesion=61e3, shearCohesion=61e3, fragile=True,
-                                           momentRotationLaw=False, label="millet"))
-    steel = O.materials.append(CohFrictMat(young=200e9, poisson=0.3, density=7750.0, frictionAngle=math.radians(40.1),
-                                           isCohesive=False, normalCohesion=0.0, shearCohesion=0.0, fragile=True,
-                                           momentRotationLaw=False, label="steel"))
-    O.bodies.append(ymport.stl(os.path.join(REF, "trough.stl"), material=steel))
-    agitator_ids = O.bodies.append(ymport.stl(os.path.join(REF, "agitator.stl"), material=steel))
-    with open(os.path.join(REF, "cloud.txt")) as f:
-        for line in f:
-            if line.startswith("#") or not line.strip():
-                continue
-            x, y, z, r = map(float, line.split())
-            O.bodies.append(utils.sphere((x, y, z), r, material=grain))
-
-    # Engine loop of PHYSICS.md §0 (RotationEngine about the drum axis through the origin).
-    O.engines = [
-        ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),  # verletDist default -0.5 = 0.5 r_min
-        InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()],
-            [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(label="ip2"), Ip2_FrictMat_FrictMat_FrictPhys()],
-            [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(), Law2_ScGeom_FrictPhys_CundallStrack()],
-        ),
-        RotationEngine(ids=agitator_ids, rotationAxis=(1, 0, 0), angularVelocity=0.0, rotateAroundZero=True,
-                       zeroPoint=(0, 0, 0), label="rot"),
-        NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81), label="newton"),
-    ]
-    O.dt = DT
+    yade_scene.build(REF, DT)
 
     # Deposition: agitator at rest, Yade's default damping 0.2, for SETTLE_TIME or until unbalanced force < 1e-3.
     t0 = time.time()
@@ -71,6 +47,7 @@ def build_and_deposit():
         if unb < 1e-3:
             break
     # Bond every contact now and every new contact from here on (the paper's protocol), then rest a little.
+    ip2 = yade_scene.ip2_functor()
     ip2.setCohesionNow = True
     ip2.setCohesionOnNewContacts = True
     O.run(REST, True)
@@ -85,7 +62,7 @@ def cache_path():
     if os.environ.get("YADE_BED_CACHE", "1") == "0":
         return None
     h = hashlib.sha1()
-    for name in ("cloud.txt", "trough.stl", "agitator.stl", "yade_drum.py"):
+    for name in ("cloud.txt", "trough.stl", "agitator.stl", "yade_drum.py", "yade_scene.py"):
         with open(os.path.join(REF, name), "rb") as f:
             h.update(f.read())
     h.update(("%r %r %r" % (SETTLE_TIME, REST, DT)).encode())
@@ -115,16 +92,7 @@ rot.angularVelocity = 2 * math.pi * SPEED
 O.run(WARMUP, True)
 
 
-def contacts():
-    """Real contacts: (grain-grain, grain-wall)."""
-    gg = gw = 0
-    for i in O.interactions:
-        if i.isReal:
-            if isinstance(O.bodies[i.id1].shape, Facet) or isinstance(O.bodies[i.id2].shape, Facet):
-                gw += 1
-            else:
-                gg += 1
-    return gg, gw
+contacts = yade_scene.contacts
 
 
 c0 = contacts()

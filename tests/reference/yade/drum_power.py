@@ -44,6 +44,11 @@ import time
 
 from yade import ymport, utils
 
+# under `yade -x`, __file__ is yade's launcher: find benches/reference from the script's path or the working folder
+for _d in [os.path.dirname(os.path.abspath(a)) for a in sys.argv if a.endswith("drum_power.py")] + [os.path.join(os.getcwd(), "tests", "reference", "yade")]:
+    sys.path.insert(0, os.path.join(_d, "..", "..", "..", "benches", "reference"))
+import yade_scene  # noqa: E402  (materials, facets, spheres, engines: the same scene as the speed harness)
+
 REF = os.environ.get("REF_DIR", os.getcwd())
 MODE = os.environ.get("MODE", "deposit")
 SPEED = float(os.environ.get("SPEED", "0.48"))
@@ -66,59 +71,11 @@ def say(line):
 
 
 def build():
-    """Materials, facets, spheres and engines exactly as benches/reference/yade_drum.py."""
-    grain = O.materials.append(CohFrictMat(young=20e6, poisson=0.3, density=2092.0, frictionAngle=math.radians(40.3),
-                                           isCohesive=True, normalCohesion=61e3, shearCohesion=61e3, fragile=True,
-                                           momentRotationLaw=False, label="millet"))
-    steel = O.materials.append(CohFrictMat(young=200e9, poisson=0.3, density=7750.0, frictionAngle=math.radians(40.1),
-                                           isCohesive=False, normalCohesion=0.0, shearCohesion=0.0, fragile=True,
-                                           momentRotationLaw=False, label="steel"))
-    O.bodies.append(ymport.stl(os.path.join(REF, "trough.stl"), material=steel))
-    agitator_ids = O.bodies.append(ymport.stl(os.path.join(REF, "agitator.stl"), material=steel))
-    with open(os.path.join(REF, "cloud.txt")) as f:
-        for line in f:
-            if line.startswith("#") or not line.strip():
-                continue
-            x, y, z, r = map(float, line.split())
-            O.bodies.append(utils.sphere((x, y, z), r, material=grain))
-    O.engines = [
-        ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),  # verletDist default -0.5 = 0.5 r_min
-        InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()],
-            [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(label="ip2"), Ip2_FrictMat_FrictMat_FrictPhys()],
-            [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(), Law2_ScGeom_FrictPhys_CundallStrack()],
-        ),
-        RotationEngine(ids=agitator_ids, rotationAxis=(1, 0, 0), angularVelocity=0.0, rotateAroundZero=True,
-                       zeroPoint=(0, 0, 0), label="rot"),
-        NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81), label="newton"),
-    ]
-    O.dt = DT
+    """The shared scene (benches/reference/yade_scene.py) from REF_DIR's facets and cloud."""
+    yade_scene.build(REF, DT)
 
 
-def engine(cls):
-    return [e for e in O.engines if isinstance(e, cls)][0]
-
-
-def ip2_functor():
-    loop = engine(InteractionLoop)
-    return [f for f in loop.physDispatcher.functors if isinstance(f, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys)][0]
-
-
-def bonds():
-    return sum(1 for i in O.interactions if i.isReal and isinstance(i.phys, CohFrictPhys) and not i.phys.cohesionBroken)
-
-
-def contacts():
-    """Real contacts: (grain-grain, grain-wall)."""
-    gg = gw = 0
-    for i in O.interactions:
-        if i.isReal:
-            if isinstance(O.bodies[i.id1].shape, Facet) or isinstance(O.bodies[i.id2].shape, Facet):
-                gw += 1
-            else:
-                gg += 1
-    return gg, gw
+engine, ip2_functor, bonds, contacts = yade_scene.engine, yade_scene.ip2_functor, yade_scene.bonds, yade_scene.contacts
 
 
 def bed_facts():

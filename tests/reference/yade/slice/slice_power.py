@@ -28,6 +28,8 @@ from yade import ymport, utils
 for _d in [os.path.dirname(os.path.abspath(a)) for a in sys.argv if a.endswith("slice_power.py")] + \
         [os.path.join(os.getcwd(), "tests", "reference", "yade", "slice")]:
     sys.path.insert(0, _d)
+    sys.path.insert(0, os.path.join(_d, "..", "..", "..", "..", "benches", "reference"))
+import yade_scene  # noqa: E402  (materials, facets, spheres, engines: the same scene as drum_power.py)
 import wedge_metrics  # noqa: E402  (analytic-geometry census, the same code as for grist's VTK frames)
 
 REF = os.environ.get("REF_DIR", os.getcwd())
@@ -57,52 +59,13 @@ def say(s):
 
 
 def build():
-    grain = O.materials.append(CohFrictMat(young=20e6, poisson=0.3, density=2092.0, frictionAngle=math.radians(40.3),
-                                           isCohesive=True, normalCohesion=61e3, shearCohesion=61e3, fragile=True,
-                                           momentRotationLaw=False, label="millet"))
-    steel = O.materials.append(CohFrictMat(young=200e9, poisson=0.3, density=7750.0, frictionAngle=math.radians(40.1),
-                                           isCohesive=False, normalCohesion=0.0, shearCohesion=0.0, fragile=True,
-                                           momentRotationLaw=False, label="steel"))
-    # TROUGH_FRICTION_DEG: a separate steel for the trough with that friction angle (default: the same steel, 40.1 deg);
-    # use a fresh REF_DIR (the bed is deposited with it)
+    """The shared scene (benches/reference/yade_scene.py); TROUGH_FRICTION_DEG: a steel of its own for the trough
+    with that friction angle (default: the same steel, 40.1 deg); use a fresh REF_DIR (the bed is deposited with it)."""
     tf = os.environ.get("TROUGH_FRICTION_DEG")
-    tsteel = steel if tf is None else O.materials.append(
-        CohFrictMat(young=200e9, poisson=0.3, density=7750.0, frictionAngle=math.radians(float(tf)), isCohesive=False,
-                    normalCohesion=0.0, shearCohesion=0.0, fragile=True, momentRotationLaw=False, label="trough_steel"))
-    O.bodies.append(ymport.stl(os.path.join(REF, "trough.stl"), material=tsteel))
-    ag = O.bodies.append(ymport.stl(os.path.join(REF, "agitator.stl"), material=steel))
-    with open(os.path.join(REF, "cloud.txt")) as f:
-        for line in f:
-            if line.startswith("#") or not line.strip():
-                continue
-            x, y, z, r = map(float, line.split())
-            O.bodies.append(utils.sphere((x, y, z), r, material=grain))
-    O.engines = [
-        ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
-        InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()],
-            [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(label="ip2"), Ip2_FrictMat_FrictMat_FrictPhys()],
-            [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(), Law2_ScGeom_FrictPhys_CundallStrack()],
-        ),
-        RotationEngine(ids=ag, rotationAxis=(1, 0, 0), angularVelocity=0.0, rotateAroundZero=True,
-                       zeroPoint=(0, 0, 0), label="rot"),
-        NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81), label="newton"),
-    ]
-    O.dt = DT
+    yade_scene.build(REF, DT, None if tf is None else float(tf))
 
 
-def eng(cls):
-    return [e for e in O.engines if isinstance(e, cls)][0]
-
-
-def ip2f():
-    return [f for f in eng(InteractionLoop).physDispatcher.functors
-            if isinstance(f, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys)][0]
-
-
-def bonds():
-    return sum(1 for i in O.interactions if i.isReal and isinstance(i.phys, CohFrictPhys) and not i.phys.cohesionBroken)
+eng, ip2f, bonds = yade_scene.engine, yade_scene.ip2_functor, yade_scene.bonds
 
 
 def deposit():
