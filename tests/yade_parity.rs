@@ -317,9 +317,6 @@ fn grist_slice_power(file: &str, speed: f64) -> f64 {
 #[test]
 fn slice_power_without_wedging_matches_yade() {
     for (file, case, tol) in [("grist_slice_gap15.ron", "gap15", 0.15), ("grist_slice_trough20.ron", "trough20", 0.06)] {
-        let yade = yade_slice_power(case, 0.95);
-        let grist = grist_slice_power(file, 0.95);
-        let rel = (grist - yade) / yade;
-        assert!(rel.abs() < tol, "{case}: grist {grist:.4} W, Yade {yade:.4} W ({:+.1} %, tolerance {:.0} %)", rel * 100.0, tol * 100.0);
+        assert_close(&format!("{case}: slice power at 0.95 rev/s [W], grist vs Yade"), grist_slice_power(file, 0.95), yade_slice_power(case, 0.95), tol, 0.0);
     }
 }
