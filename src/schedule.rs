@@ -7,7 +7,7 @@
 //! 1. [`StepSystems::Phase`]: apply the protocol phase (gravity, damping, cohesion flags, agitator ω).
 //! 2. [`StepSystems::Gather`]: copy particle components into the dense [`crate::particles::ParticleCache`].
 //! 3. [`StepSystems::Kinematics`]: place the agitator parts at the current angle.
-//! 4. [`StepSystems::BroadPhase`]: Verlet list on a cell grid, rebuilt when a particle moved > skin/2.
+//! 4. [`StepSystems::BroadPhase`]: Verlet list on a cell grid, rebuilt when two particles may have closed the skin.
 //! 5. [`StepSystems::NarrowPhase`]: exact sphere–sphere and sphere–wall geometry (Yade's ScGeom).
 //! 6. [`StepSystems::Bonds`]: cohesive bond creation (activation, new contacts).
 //! 7. [`StepSystems::Forces`]: the contact law: forces, moments, bond breakage, contact loss.

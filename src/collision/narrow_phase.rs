@@ -77,15 +77,27 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // A real contact stays real until the law ends it, and its geometry is the law pass's (it needs last
     // step's normal, which the entry holds until then): here it only stops being new. An entry without a
     // contact (ended, or held by an effect) becomes a new contact when its pair touches again.
-    // A plain loop: most entries only have their one-byte flag set, too little work to share out.
-    for ((pair, touch), contact) in pc.pair.iter().zip(pc.touch.iter_mut()).zip(pc.contact.iter_mut()) {
-        if touch.is_real() {
-            *touch = Touch::Existing;
-        } else if let Some((normal, overlap_m)) = touching(pair) {
-            *touch = Touch::New;
-            *contact = PairPoint { normal, overlap_m };
-        }
-    }
+    // In chunks side by side (serial, this was a stretch in which the other thread waited), each listing
+    // the entries it made new, in order.
+    const ENTRY_CHUNK: usize = 1024;
+    let renewed: Vec<Vec<u32>> = (pc.pair.par_chunks(ENTRY_CHUNK), pc.touch.par_chunks_mut(ENTRY_CHUNK), pc.contact.par_chunks_mut(ENTRY_CHUNK))
+        .into_par_iter()
+        .enumerate()
+        .map(|(chunk, (pairs, touch, contact))| {
+            let mut out = Vec::new();
+            for (k, ((pair, touch), contact)) in pairs.iter().zip(touch.iter_mut()).zip(contact.iter_mut()).enumerate() {
+                if touch.is_real() {
+                    *touch = Touch::Existing;
+                } else if let Some((normal, overlap_m)) = touching(pair) {
+                    *touch = Touch::New;
+                    *contact = PairPoint { normal, overlap_m };
+                    out.push((chunk * ENTRY_CHUNK + k) as u32);
+                }
+            }
+            out
+        })
+        .collect();
+    let entries_before = pc.len();
     // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
     // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
     assert_eq!(pc.of_slot.len(), list.pairs.len(), "PairContacts::of_slot is not aligned with the Verlet list");
@@ -115,15 +127,20 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
         let e = pc.push(pair, Touch::New, PairPoint { normal, overlap_m });
         pc.of_slot[slot as usize] = e;
     }
-    // A plain loop: rayon's collect of a filtered iterator took ~28 µs a drum step for ~3600 one-byte flags.
-    pc.new_slots = pc.touch.iter().enumerate().filter(|(_, t)| **t == Touch::New).map(|(k, _)| k as u32).collect();
+    // The entries that are new this step, ascending: those made new above, then every appended one.
+    let mut new_slots = Vec::with_capacity(renewed.iter().map(Vec::len).sum::<usize>() + pc.len() - entries_before);
+    new_slots.extend(renewed.into_iter().flatten());
+    new_slots.extend(entries_before as u32..pc.len() as u32);
+    debug_assert!(new_slots.iter().all(|&e| pc.touch[e as usize] == Touch::New));
+    debug_assert_eq!(new_slots.len(), pc.touch.iter().filter(|t| **t == Touch::New).count());
+    pc.new_slots = new_slots;
 }
 
 /// One wall contact as the detection builds it: (particle, wall part, touch, geometry, index before).
 type WallEntry = (u32, u16, Touch, ContactPoint, u32);
 
 /// Particles per task of the wall detection (the output of one task is one small vector).
-const WALL_CHUNK: usize = 512;
+const WALL_CHUNK: usize = 128;
 
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the

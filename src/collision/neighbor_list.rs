@@ -1,8 +1,9 @@
 //! Broad phase: a Verlet list of candidate particle pairs, built on a uniform cell grid.
 //!
 //! A pair (i, j), i < j, is a candidate when |x_i − x_j| < r_i + r_j + skin at build time. The list is
-//! rebuilt when some particle has moved more than skin/2 since the last build, so no pair that was
-//! left out can touch before the next rebuild (each of the two moved < skin/2). Yade's collider plays
+//! rebuilt when the two largest displacements since the last build add up to the skin (or the largest
+//! and the agitator's), so no pair that was left out can touch before the next rebuild
+//! ([`NeighborList::needs_rebuild`]). Yade's collider plays
 //! the same role and, like it, does not change the physics (PHYSICS.md §6): contacts are decided by the
 //! exact narrow phase on every candidate pair every step.
 //!
@@ -38,7 +39,8 @@ pub struct NeighborList {
     pub static_near: Vec<u8>,
     /// Agitator parts within r + skin of particle p at the last build are
     /// `agitator_near[agitator_near_start[p]..agitator_near_start[p+1]]`: the only ones it can touch
-    /// before the next build, which comes before any part point has moved skin/2 ([`Self::needs_rebuild`]).
+    /// before the next build, which comes before a part point and the particle have moved the skin
+    /// between them ([`Self::needs_rebuild`]).
     pub agitator_near_start: Vec<u32>,
     pub agitator_near: Vec<u16>,
     /// The agitator's angle at the last build \[rad\].
@@ -51,25 +53,28 @@ impl NeighborList {
         Self { skin_m, force_rebuild: true, ..Default::default() }
     }
 
-    /// True when some particle moved more than skin/2 since the last build, or the agitator turned so far
-    /// that a point of one of its parts may have (|Δθ| · the parts' largest distance from the axis).
+    /// True when a pair left out of the list, or a wall part left out of a particle's, might touch before
+    /// the next step: a pair (i, j) was left out when its gap exceeded the skin, so it can touch only once
+    /// d_i + d_j ≥ skin, and the two largest displacements since the build bound that sum for every pair;
+    /// a particle and an agitator part only once d_i + (the part's largest displacement, |Δθ| · its largest
+    /// distance from the axis) ≥ skin; a static wall only once d_i ≥ skin, which the first bound implies.
+    /// (The usual criterion, some d_i ≥ skin/2, is the same bound with both displacements taken as the
+    /// largest: one grain flung by a blade then rebuilt the list for everyone.)
     pub fn needs_rebuild(&self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
         if self.force_rebuild || self.pos_at_build.len() != pos.len() {
             return true;
         }
-        if (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m > 0.5 * self.skin_m {
-            return true;
-        }
-        let limit2 = (0.5 * self.skin_m).powi(2);
-        // The largest squared displacement, by chunks of 4096 (the drum is one chunk: no parallel region, which
-        // cost more than the scan — 13 µs a step at 2 threads with rayon's `any`, against ~6 at 1). f64::max
-        // skips a NaN as `>` does, so the answer is `any(d² > limit²)`'s.
-        const CHUNK: usize = 4096;
-        let moved2 = (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
+        let agitator_m = (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m;
+        // The two largest squared displacements, by chunks of 2048 (two tasks on the drum; a serial scan
+        // was a stretch in which the other thread waited). `>` skips a NaN, as the comparison below does.
+        const CHUNK: usize = 2048;
+        let top2 = |(a1, a2): (f64, f64), d: f64| if d > a1 { (d, a1) } else if d > a2 { (a1, d) } else { (a1, a2) };
+        let (m1, m2) = (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
             .into_par_iter()
-            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| (*a - *b).length_squared()).fold(0.0, f64::max))
-            .reduce(|| 0.0, f64::max);
-        moved2 > limit2
+            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| (*a - *b).length_squared()).fold((0.0, 0.0), top2))
+            .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
+        let (d1, d2) = (m1.sqrt(), m2.sqrt());
+        d1 + d2 >= self.skin_m || d1 + agitator_m >= self.skin_m
     }
 
     /// Rebuild from the current positions and radii.
@@ -292,17 +297,23 @@ fn search_chunk(grid: &CellGrid, skin: f64, ks: std::ops::Range<usize>) -> Vec<[
 }
 
 /// For each new pair, the slot of the same pair in the old list, or [`NO_SLOT`] (both lists sorted).
+/// In chunks of the new list side by side, each starting its merge where its first pair would be in the
+/// old list (a serial merge was a stretch of every rebuild in which the other thread waited).
 fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
+    const CHUNK: usize = 4096;
     let mut remap = vec![NO_SLOT; new.len()];
-    let mut k = 0;
-    for (slot, p) in new.iter().enumerate() {
-        while k < old.len() && old[k] < *p {
-            k += 1;
+    remap.par_chunks_mut(CHUNK).zip(new.par_chunks(CHUNK)).for_each(|(remap, new)| {
+        let Some(first) = new.first() else { return };
+        let mut k = old.partition_point(|o| o < first);
+        for (slot, p) in remap.iter_mut().zip(new) {
+            while k < old.len() && old[k] < *p {
+                k += 1;
+            }
+            if k < old.len() && old[k] == *p {
+                *slot = k as u32;
+            }
         }
-        if k < old.len() && old[k] == *p {
-            remap[slot] = k as u32;
-        }
-    }
+    });
     remap
 }
 
@@ -368,5 +379,79 @@ mod tests {
         let old = [[0, 1], [0, 3], [2, 5]];
         let new = [[0, 1], [0, 2], [2, 5], [3, 4]];
         assert_eq!(merge_remap(&old, &new), vec![0, NO_SLOT, 2, NO_SLOT]);
+    }
+
+    /// Particles flying ballistically, the list rebuilt only when `needs_rebuild` says so: every touching
+    /// pair of every step is in the list (brute force). A slow cloud, and eight head-on pairs, the fastest
+    /// particles, starting just over the skin apart: a rule that waited longer (one displacement reaching
+    /// 0.75 skin, or the skin) lets them touch unlisted. And one grain moving alone by 0.9 skin does not
+    /// rebuild the list (the skin/2 rule would have).
+    #[test]
+    fn rebuild_rule_never_misses_a_touching_pair() {
+        let mut s = 777u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let skin = 0.00225;
+        let cloud = 400;
+        let mut radius: Vec<f64> = (0..cloud).map(|_| 0.0045 + 0.001 * rnd()).collect();
+        let mut pos: Vec<DVec3> = (0..cloud).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 0.08).collect();
+        let mut vel: Vec<DVec3> = (0..cloud).map(|_| DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize_or_zero() * 0.5 * rnd()).collect();
+        for k in 0..8 {
+            let (r, dir) = (0.005, DVec3::new(1.0, 0.1 * k as f64, 0.0).normalize());
+            let centre = DVec3::new(0.3, 0.05 * k as f64, 0.0);
+            let half = 0.5 * (2.0 * r + 1.01 * skin);
+            radius.extend([r, r]);
+            pos.extend([centre - dir * half, centre + dir * half]);
+            vel.extend([dir * 2.0, -dir * 2.0]);
+        }
+        let n = pos.len();
+        let walls = crate::geometry::Walls::default();
+        let mut list = NeighborList::with_skin(skin);
+        let (mut builds, mut touching_seen) = (0, 0);
+        for _ in 0..600 {
+            if list.needs_rebuild(&pos, &walls) {
+                list.rebuild(&pos, &radius);
+                builds += 1;
+            }
+            for i in 0..n {
+                for j in i + 1..n {
+                    if (pos[i] - pos[j]).length() <= radius[i] + radius[j] {
+                        touching_seen += 1;
+                        assert!(list.pairs.binary_search(&[i as u32, j as u32]).is_ok(), "touching pair ({i}, {j}) not in the list");
+                    }
+                }
+            }
+            for (x, v) in pos.iter_mut().zip(&vel) {
+                *x += *v * 5e-5;
+            }
+        }
+        assert!(touching_seen > 50 && builds > 10, "the test must see contacts and rebuilds: {touching_seen}, {builds}");
+        // one grain alone moves 0.9 skin: no pair can have closed the skin yet
+        list.rebuild(&pos, &radius);
+        pos[0].x += 0.9 * list.skin_m;
+        assert!(!list.needs_rebuild(&pos, &walls));
+        pos[1].x += 0.1 * list.skin_m;
+        assert!(list.needs_rebuild(&pos, &walls), "0.9 + 0.1 skin: a left-out pair may touch");
+    }
+
+    /// Across the merge's chunks (lists of ~10⁴ pairs), every slot is the old list's index of its pair.
+    #[test]
+    fn remap_of_long_lists_matches_a_search() {
+        // pseudo-random sorted lists: every pair (i, i + 1 + d) for d < 3, kept or not by a hash
+        let list = |salt: u64| -> Vec<[u32; 2]> {
+            (0..5000u32)
+                .flat_map(|i| (1..4).map(move |d| [i, i + d]))
+                .filter(|p| (p[0] as u64 * 2654435761 + p[1] as u64 * 40503 + salt) % 7 < 4)
+                .collect()
+        };
+        let (old, new) = (list(1), list(2));
+        assert!(new.len() > 8192, "the test must span several merge chunks");
+        let remap = merge_remap(&old, &new);
+        for (slot, p) in new.iter().enumerate() {
+            let expect = old.binary_search(p).map_or(NO_SLOT, |k| k as u32);
+            assert_eq!(remap[slot], expect, "pair {p:?}");
+        }
     }
 }

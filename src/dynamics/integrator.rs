@@ -56,7 +56,7 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
 }
 
 /// Particles per parallel task of the leapfrog.
-const BLOCK: usize = 512;
+const BLOCK: usize = 128;
 /// Particles advanced side by side in [`advance_lanes`].
 const LANES: usize = 4;
 

@@ -139,7 +139,19 @@ pub fn gather_particles(
     let n = q.iter().len();
     let kinematic_flip = !kinematic_changed.is_empty() || kinematic_removed.read().next().is_some();
     let resized = cache.len() != n || kinematic_flip;
-    let current = !resized && scatter.cache_is_current(cache.last_changed());
+    // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
+    // table as slices, and re-read all of them when any changed.
+    // (A query that cannot be read by table — a component moved to sparse-set storage — re-reads every step.)
+    let props_changed = || {
+        prop_ticks.contiguous_iter().map_or(true, |ticks| {
+            ticks
+                .into_iter()
+                .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx))
+        })
+    };
+    // The two scans of change ticks side by side: on a plain step they are all the gather does.
+    let cache_changed = cache.last_changed();
+    let (current, changed) = rayon::join(|| !resized && scatter.cache_is_current(cache_changed), props_changed);
     if resized {
         cache.resize(n);
     }
@@ -152,14 +164,6 @@ pub fn gather_particles(
         c.material[k] = mat.0;
         c.kinematic[k] = kin;
     };
-    // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
-    // table as slices, and re-read all of them when any changed.
-    // (A query that cannot be read by table — a component moved to sparse-set storage — re-reads every step.)
-    let changed = prop_ticks.contiguous_iter().map_or(true, |ticks| {
-        ticks
-            .into_iter()
-            .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx))
-    });
     if resized || changed {
         props.iter().for_each(|p| write(c, p));
     }
