@@ -232,17 +232,22 @@ impl WallContacts {
         self.touch.iter().filter(|t| t.is_real()).count()
     }
 
-    /// `start` for `n` particles from `particle`, which must be sorted.
+    /// `start` for `n` particles from `particle`, which must be sorted: start[p] = the entries of particles
+    /// below p, written range by range (a count and a prefix sum over all n particles cost more, most
+    /// particles having no wall contact).
     pub fn index_by_particle(&mut self, n: usize) {
+        debug_assert!(self.particle.windows(2).all(|w| w[0] <= w[1]) && self.particle.last().is_none_or(|&p| (p as usize) < n));
         let start = &mut self.start;
         start.clear();
-        start.resize(n + 1, 0);
-        for &p in &self.particle {
-            start[p as usize + 1] += 1;
+        start.reserve_exact(n + 1);
+        for (k, &p) in self.particle.iter().enumerate() {
+            // particles start.len()..=p have exactly k entries before them
+            let upto = p as usize + 1;
+            if upto > start.len() {
+                start.resize(upto, k as u32);
+            }
         }
-        for p in 0..n {
-            start[p + 1] += start[p];
-        }
+        start.resize(n + 1, self.particle.len() as u32);
     }
 }
 
@@ -407,6 +412,19 @@ pub fn gather_in_place<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
 
 #[cfg(test)]
 mod tests {
+    /// `start` is the count of entries below each particle (a count and a prefix sum), for lists with
+    /// empty particles at the ends and between, several entries per particle, and no entries at all.
+    #[test]
+    fn wall_index_counts_the_entries_below_each_particle() {
+        for particle in [vec![], vec![0], vec![6], vec![0, 0, 2, 2, 2, 3, 6], vec![1, 4, 4, 5]] {
+            let n = 7;
+            let mut wc = super::WallContacts { particle: particle.clone(), ..Default::default() };
+            wc.index_by_particle(n);
+            let expect: Vec<u32> = (0..=n).map(|q| particle.iter().filter(|&&p| (p as usize) < q).count() as u32).collect();
+            assert_eq!(wc.start, expect, "particles {particle:?}");
+        }
+    }
+
     /// The in-place gather gives what a copy gives, for permutations with dropped elements, cycles,
     /// fixed points and chains, and sets the capacity.
     #[test]

@@ -442,7 +442,8 @@ pub fn apply_contact_law<L: ContactLaw>(
     let worst_wall = (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
         .into_par_iter()
         .enumerate()
-        .with_min_len(256)
+        // tasks of 32 contacts: the drum has ~180 wall contacts a step, which 256 had left to one thread
+        .with_min_len(32)
         .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| {
             if *touch == Touch::None {
                 return None;
