@@ -6,8 +6,9 @@
 //! `Phase`: `apply_phase` · `Gather`: `gather_particles` · `Kinematics`: `place_walls` ·
 //! `BroadPhase`: `update_neighbor_list` → `remap_pair_contacts` · `NarrowPhase`: `detect_pair_contacts`
 //! → `detect_wall_contacts` · `Integrate`: `integrate_leapfrog` → `rotate_agitator` · `Scatter`:
-//! `scatter_particles` · `Measure`: `measure_agitator_torque` → `log_power` → `measure_bed` ·
-//! `Last`: `advance_clock`. The contact law plugin adds the `Bonds` and `Forces` systems.
+//! `scatter_particles` (with `StateWriteBack::EveryStep`) · `Measure`: `measure_agitator_torque` → `log_power`
+//! → `measure_bed` · `Last`: `advance_clock`. The contact law plugin adds the `Bonds` and `Forces` systems.
+//! `Sim::write_back` (after each `run_steps`): `gather_particles` → `scatter_particles` (by default).
 
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
@@ -24,7 +25,7 @@ use crate::materials::{Material, Materials};
 use crate::measurement::diagnostics::measure_bed;
 use crate::measurement::power::log_power;
 use crate::measurement::{AgitatorTorque, BedDiagnostics, Health, PowerLog, measure_agitator_torque};
-use crate::particles::cache::{gather_particles, scatter_particles};
+use crate::particles::cache::{StateWriteBack, gather_particles, scatter_particles};
 use crate::particles::{
     AngularVelocity, Inertia, Kinematic, Mass, MaterialId, Particle, ParticleCache, ParticleIndex, Position, Radius, Velocity, sphere_mass,
 };
@@ -56,7 +57,8 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(StepControl::new(c.dt_s, c.gravity_m_s2));
         w.insert_resource(Phase::Rest { damping: 0.0, bond_new_contacts: false });
         w.insert_resource(ParticleCache::default());
-        w.insert_resource(crate::particles::cache::ScatteredAt::default());
+        w.insert_resource(crate::particles::cache::SyncedAt::default());
+        w.insert_resource(crate::particles::cache::StateWriteBack::default());
         w.insert_resource(NeighborList::with_skin(0.0));
         w.insert_resource(SkinFactor(c.skin_factor));
         w.insert_resource(SpawnCounts::default());
@@ -69,6 +71,10 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(BedDiagnostics::default());
         w.insert_resource(crate::measurement::profile::StepProfile::default());
         crate::measurement::profile::add_markers(&mut sim.schedule);
+        // The state's write-back at the end of each batch of steps (`Sim::run_steps`): first what systems
+        // wrote into the components during the batch's last step goes into the arrays (it would take effect
+        // at the next step's gather), then the arrays go to the components.
+        sim.write_back.add_systems((gather_particles, scatter_particles).chain().run_if(resource_equals(StateWriteBack::EndOfBatch)));
         sim.schedule.add_systems((
             apply_phase.in_set(StepSystems::Phase),
             gather_particles.in_set(StepSystems::Gather),
@@ -76,7 +82,7 @@ impl SimPlugin for CorePlugin {
             (update_neighbor_list, remap_pair_contacts).chain().in_set(StepSystems::BroadPhase),
             (detect_pair_contacts, detect_wall_contacts).chain().in_set(StepSystems::NarrowPhase),
             (integrate_leapfrog, rotate_agitator).chain().in_set(StepSystems::Integrate),
-            scatter_particles.in_set(StepSystems::Scatter),
+            scatter_particles.in_set(StepSystems::Scatter).run_if(resource_equals(StateWriteBack::EveryStep)),
             (measure_agitator_torque, log_power, measure_bed).chain().in_set(StepSystems::Measure),
             advance_clock.in_set(StepSystems::Last),
         ));

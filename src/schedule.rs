@@ -14,7 +14,8 @@
 //! 8. [`StepSystems::Effects`]: optional physical effects that add to the per-contact forces
 //!    (`crate::effects`: rolling resistance, viscous damping, liquid bridges), chained in scene order.
 //! 9. [`StepSystems::Integrate`]: fixed-order force reduction, Yade's leapfrog, agitator rotation.
-//! 10. [`StepSystems::Scatter`]: write the new state back to the particle components.
+//! 10. [`StepSystems::Scatter`]: write the new state back to the particle components (with
+//!     `StateWriteBack::EveryStep`; by default that happens once at the end of `Sim::run_steps`).
 //! 11. [`StepSystems::Measure`]: agitator torque, power, unbalanced force, kinetic energy, health.
 //!
 //! `First` and `Last` are empty hooks for plugins.
@@ -49,7 +50,7 @@ pub enum StepSystems {
     Effects,
     /// Force reduction and time integration.
     Integrate,
-    /// Dense arrays → components.
+    /// Dense arrays → components, with `StateWriteBack::EveryStep` (else at the end of each batch).
     Scatter,
     /// Torque, power, diagnostics.
     Measure,

@@ -31,6 +31,9 @@ use crate::schedule::new_step_schedule;
 pub struct Sim {
     pub world: World,
     pub schedule: Schedule,
+    /// Runs once at the end of every [`Sim::run_steps`]: the core plugin writes the particle state back to
+    /// the components here (see [`crate::particles::cache::StateWriteBack`]).
+    pub write_back: Schedule,
     pool: Option<rayon::ThreadPool>,
 }
 
@@ -51,7 +54,7 @@ impl Default for Sim {
 impl Sim {
     /// An empty simulation with grist's step schedule and no systems.
     pub fn new() -> Self {
-        Self { world: World::new(), schedule: new_step_schedule(), pool: None }
+        Self { world: World::new(), schedule: new_step_schedule(), write_back: Schedule::default(), pool: None }
     }
 
     /// Add a plugin.
@@ -87,20 +90,27 @@ impl Sim {
         self.run_steps(1)
     }
 
-    /// Advance `n` steps, stopping at the first blow-up. The whole loop runs inside the thread pool,
-    /// so the caller's thread hands over to the pool once, not once per step.
+    /// Advance `n` steps, stopping at the first blow-up, then write the state back to the components
+    /// (`write_back`), also after a blow-up, so the components always hold the last step's state when this
+    /// returns. The whole loop runs inside the thread pool, so the caller's thread hands over to the pool
+    /// once, not once per step.
     pub fn run_steps(&mut self, n: u64) -> Result<(), HealthFailure> {
-        let (world, schedule) = (&mut self.world, &mut self.schedule);
+        let (world, schedule, write_back) = (&mut self.world, &mut self.schedule, &mut self.write_back);
         let mut run = move || {
+            let mut result = Ok(());
             for _ in 0..n {
                 schedule.run(world);
                 if let Some(h) = world.get_resource::<Health>()
                     && let Some(f) = &h.failure
                 {
-                    return Err(f.clone());
+                    result = Err(f.clone());
+                    break;
                 }
             }
-            Ok(())
+            if n > 0 {
+                write_back.run(world);
+            }
+            result
         };
         match &self.pool {
             Some(pool) if pool.current_num_threads() > 1 => pool.install(|| with_helpers_awake(run)),

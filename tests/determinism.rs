@@ -15,6 +15,15 @@ fn run_with(threads: usize, skin_factor: f64) -> (Vec<u64>, Vec<u64>) {
 }
 
 fn run_scene(threads: usize, skin_factor: f64, effects: &[(&str, f64)]) -> (Vec<u64>, Vec<u64>) {
+    run_scene_writing_back(threads, skin_factor, effects, grist::particles::cache::StateWriteBack::EndOfBatch)
+}
+
+fn run_scene_writing_back(
+    threads: usize,
+    skin_factor: f64,
+    effects: &[(&str, f64)],
+    write_back: grist::particles::cache::StateWriteBack,
+) -> (Vec<u64>, Vec<u64>) {
     let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
     scene.file.effects = effects.iter().map(|(n, v)| grist::scene::schema::EffectSpec { name: n.to_string(), value: *v }).collect();
     scene.file.deposition.max_time_s = 0.15;
@@ -24,6 +33,7 @@ fn run_scene(threads: usize, skin_factor: f64, effects: &[(&str, f64)]) -> (Vec<
     opts.spinup_revs = 0.0;
     opts.measure_revs = 0.05;
     let (mut sim, snap, _) = deposit_and_bond(&scene, &LawRegistry::default(), &opts).unwrap();
+    sim.world.insert_resource(write_back);
     let r = mix_at(&mut sim, &scene, &snap, 1.27, &opts).unwrap();
     let state: Vec<u64> = sim
         .particle_states()
@@ -47,6 +57,17 @@ fn one_and_two_threads_give_bitwise_identical_runs() {
 
 /// The Verlet skin only decides which non-touching pairs are listed; forces are summed per particle in
 /// partner order over real contacts, so a different skin (and rebuild schedule) gives the same bits.
+/// The state written back to the components at every step, instead of at the end of each batch of steps
+/// (the default), changes no bit of the mixing run.
+#[test]
+fn state_write_back_every_step_changes_no_bit() {
+    use grist::particles::cache::StateWriteBack;
+    let (s_batch, t_batch) = run_scene_writing_back(2, 0.5, &[], StateWriteBack::EndOfBatch);
+    let (s_step, t_step) = run_scene_writing_back(2, 0.5, &[], StateWriteBack::EveryStep);
+    assert!(s_batch == s_step, "final states differ");
+    assert!(t_batch == t_step, "torque traces differ");
+}
+
 #[test]
 fn verlet_skin_does_not_change_results() {
     let (s1, t1) = run_with(2, 0.5);

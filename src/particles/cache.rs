@@ -1,21 +1,19 @@
-//! The dense per-step copy of particle state that the hot loops read.
+//! The dense arrays of particle state that the hot loops read and the integrator advances.
 //!
-//! Components are the source of truth. [`gather_particles`] copies them into these arrays at the start
-//! of every step (indexed by [`ParticleIndex`]); the integrator writes the new state here and
-//! [`scatter_particles`] writes it back to the components at the end of the step, so no second copy
-//! survives a step.
-//!
-//! A gather copies the state only when something other than the scatter wrote it since (a plugin, a
-//! snapshot restore, new particles): [`ScatteredAt`] keeps the tick of the last scatter, and the change
-//! ticks of the state components tell whether any was written after it. In a plain run the components
-//! hold exactly what the cache holds after the scatter, so the copy would change nothing.
+//! Particles are entities whose components hold their state and properties. [`gather_particles`] copies
+//! components into these arrays (indexed by [`ParticleIndex`]) — all of them on the first step, and after
+//! that only a component written since the last exchange ([`SyncedAt`]: a plugin, a snapshot restore, new
+//! particles) — and the integrator advances the state here. [`scatter_particles`] writes it back to the
+//! components: at the end of every [`crate::Sim::run_steps`] by default, or at the end of every step with
+//! [`StateWriteBack::EveryStep`], for a plugin whose systems read the state components during a batch.
+//! Within a batch of steps the arrays are ahead of the components; every grist system reads the arrays.
 //!
 //! The reduced contact force and torque of a step are not state (the next step recomputes them); they
 //! live here only, not in components, and are what outputs and tests read (Yade's `O.forces`).
 
 use bevy_ecs::change_detection::{ContiguousRef, Tick};
 use bevy_ecs::prelude::*;
-use bevy_ecs::system::{SystemChangeTick, SystemParam};
+use bevy_ecs::system::SystemChangeTick;
 use glam::{DQuat, DVec3};
 
 use super::components::*;
@@ -72,21 +70,32 @@ impl ParticleCache {
     }
 }
 
-/// The tick at which [`scatter_particles`] last wrote the state components; None before the first.
-#[derive(Resource, Default, Debug, Clone, Copy)]
-pub struct ScatteredAt(pub Option<Tick>);
+/// When the integrated state goes back to the particle components.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StateWriteBack {
+    /// At the end of every [`crate::Sim::run_steps`] (and of a run stopped by a blow-up): a step does not
+    /// copy 104 bytes per particle that nothing reads until the batch ends.
+    #[default]
+    EndOfBatch,
+    /// At the end of every step (set `Scatter`), for plugins whose systems read `Position`, `Velocity`,
+    /// `AngularVelocity` or `Orientation` during a batch.
+    EveryStep,
+}
 
-/// The per-step state [`gather_particles`] reads.
-pub type GatherQuery<'a> = (&'a ParticleIndex, &'a Position, &'a Velocity, &'a AngularVelocity, &'a Orientation);
+/// The tick of the last exchange between the components and the arrays (a gather or a scatter): a state
+/// component not written after it holds the arrays' value or an older one of the same particle (during a
+/// batch the arrays are ahead), so only components written after it need copying. None before the first.
+#[derive(Resource, Default, Debug, Clone, Copy)]
+pub struct SyncedAt(pub Option<Tick>);
+
+/// The state [`gather_particles`] reads, with the change ticks that say what was written since [`SyncedAt`].
+pub type GatherQuery<'a> = (&'a ParticleIndex, Ref<'a, Position>, Ref<'a, Velocity>, Ref<'a, AngularVelocity>, Ref<'a, Orientation>);
 
 /// The constant properties, re-read only when one of them changed or particles were added.
 pub type PropertyQuery<'a> = (&'a ParticleIndex, &'a Radius, &'a Mass, &'a Inertia, &'a MaterialId, Has<Kinematic>);
 
 /// The change ticks of the properties: a particle whose properties changed since the last gather (or a new one).
 pub type PropertyTicks<'a> = (Ref<'a, Radius>, Ref<'a, Mass>, Ref<'a, Inertia>, Ref<'a, MaterialId>, Ref<'a, ParticleIndex>);
-
-/// The change ticks of the state, to tell whether anything but the scatter wrote it.
-pub type StateTicks<'a> = (Ref<'a, Position>, Ref<'a, Velocity>, Ref<'a, AngularVelocity>, Ref<'a, Orientation>);
 
 /// True when some component of the table slice changed after tick `since`: `Tick::is_newer_than` for the
 /// youngest tick of the slice, as a branch-free minimum of ages that the compiler vectorises.
@@ -102,43 +111,45 @@ fn any_changed<T>(r: &ContiguousRef<T>) -> bool {
     changed_after(r, r.last_run_tick())
 }
 
-/// What a gather needs to tell whether the cache already holds the state: the last scatter's tick, the
-/// state components' change ticks, this run's tick.
-#[derive(SystemParam)]
-pub struct ScatterCheck<'w, 's> {
-    scattered: Res<'w, ScatteredAt>,
-    state_ticks: Query<'w, 's, StateTicks<'static>, With<Particle>>,
-    ticks: SystemChangeTick,
-}
-
-impl ScatterCheck<'_, '_> {
-    /// True when nothing but the last scatter wrote the state components or the cache (last changed at
-    /// `cache_changed`) since it ran, so the cache already holds the components' values. False when it
-    /// cannot tell (no scatter yet, a table not readable as slices).
-    fn cache_is_current(&self, cache_changed: Tick) -> bool {
-        let Some(at) = self.scattered.0 else { return false };
-        if cache_changed.is_newer_than(at, self.ticks.this_run()) {
-            return false; // the cache was written after the scatter (outside the step's integrator)
+/// `dst[idx[k]] = f(src[k])` for the elements of a table slice written after `since` (all with None).
+fn copy_written<T, D>(dst: &mut [D], idx: &[ParticleIndex], src: &ContiguousRef<T>, since: Option<Tick>, f: impl Fn(&T) -> D) {
+    let this = src.this_run_tick();
+    match since {
+        None => match consecutive(idx) {
+            Some(r) => copy_in(&mut dst[r], src, f),
+            None => idx.iter().zip(src.iter()).for_each(|(i, s)| dst[i.0 as usize] = f(s)),
+        },
+        Some(at) if changed_after(src, at) => {
+            for ((i, s), t) in idx.iter().zip(src.iter()).zip(src.changed_ticks_slice()) {
+                if t.is_newer_than(at, this) {
+                    dst[i.0 as usize] = f(s);
+                }
+            }
         }
-        self.state_ticks.contiguous_iter().is_ok_and(|mut tables| {
-            !tables.any(|(x, v, w, o)| changed_after(&x, at) || changed_after(&v, at) || changed_after(&w, at) || changed_after(&o, at))
-        })
+        Some(_) => {}
     }
 }
 
-/// Copy particle components into [`ParticleCache`] (set `Gather`).
+/// Copy particle components into [`ParticleCache`] (set `Gather`): every property when one changed, and
+/// the state components written since the last exchange with the components ([`SyncedAt`]).
+#[allow(clippy::too_many_arguments)]
 pub fn gather_particles(
     mut cache: ResMut<ParticleCache>,
     q: Query<GatherQuery, With<Particle>>,
     props: Query<PropertyQuery, With<Particle>>,
     prop_ticks: Query<PropertyTicks, With<Particle>>,
-    scatter: ScatterCheck,
+    mut synced: ResMut<SyncedAt>,
+    ticks: SystemChangeTick,
     kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
     mut kinematic_removed: RemovedComponents<Kinematic>,
 ) {
     let n = q.iter().len();
     let kinematic_flip = !kinematic_changed.is_empty() || kinematic_removed.read().next().is_some();
+    // Particles added: the arrays grow, the new ones' components are newer than the last exchange (spawned
+    // after it) and are copied below. Fewer particles (indices no longer dense): copy everything.
+    let shrunk = cache.len() > n;
     let resized = cache.len() != n || kinematic_flip;
+    let since = if shrunk { None } else { synced.0 };
     // Properties rarely change (an effect's mass scaling, new particles): scan the change ticks table by
     // table as slices, and re-read all of them when any changed.
     // (A query that cannot be read by table — a component moved to sparse-set storage — re-reads every step.)
@@ -149,58 +160,62 @@ pub fn gather_particles(
                 .any(|(r, m, i, mat, idx)| any_changed(&r) || any_changed(&m) || any_changed(&i) || any_changed(&mat) || any_changed(&idx))
         })
     };
-    // The two scans of change ticks side by side: on a plain step they are all the gather does.
-    let cache_changed = cache.last_changed();
-    let (current, changed) = rayon::join(|| !resized && scatter.cache_is_current(cache_changed), props_changed);
+    // Was any state component written after the last exchange? (On a plain step: no, and the two scans of
+    // change ticks, side by side, are all the gather does.)
+    let state_written = || {
+        since.is_none_or(|at| {
+            q.contiguous_iter().map_or(true, |mut tables| {
+                tables.any(|(_, x, v, w, o)| changed_after(&x, at) || changed_after(&v, at) || changed_after(&w, at) || changed_after(&o, at))
+            })
+        })
+    };
+    let (changed, state_written) = rayon::join(props_changed, state_written);
     if resized {
         cache.resize(n);
     }
-    let c = &mut *cache;
-    let write = |c: &mut ParticleCache, (idx, r, m, i, mat, kin): (&ParticleIndex, &Radius, &Mass, &Inertia, &MaterialId, bool)| {
-        let k = idx.0 as usize;
-        c.radius[k] = r.0;
-        c.mass[k] = m.0;
-        c.inertia[k] = i.0;
-        c.material[k] = mat.0;
-        c.kinematic[k] = kin;
-    };
+    // `bypass_change_detection`: the arrays' own change tick is not used, and most steps write nothing here
+    let c = cache.bypass_change_detection();
     if resized || changed {
-        props.iter().for_each(|p| write(c, p));
-    }
-    if current && !changed {
-        return; // the state is what the last scatter wrote: nothing to copy
-    }
-    // Table by table: the components come as slices (bevy's contiguous access), and a table whose
-    // particles have consecutive indices — the usual case, as particles are spawned in index order — is a
-    // straight copy into one range of the arrays.
-    let Ok(tables) = q.contiguous_iter() else {
-        // not readable by table (sparse-set storage): entity by entity
-        for (idx, x, v, w, o) in &q {
-            let i = idx.0 as usize;
-            (c.pos[i], c.vel[i], c.ang_vel[i], c.ori[i]) = (x.0, v.0, w.0, o.0);
+        for (idx, r, m, i, mat, kin) in &props {
+            let k = idx.0 as usize;
+            (c.radius[k], c.mass[k], c.inertia[k], c.material[k], c.kinematic[k]) = (r.0, m.0, i.0, mat.0, kin);
         }
-        return;
-    };
-    for (idx, x, v, w, o) in tables {
-        match consecutive(idx) {
-            Some(r) => {
-                copy_in(&mut c.pos[r.clone()], x, |s| s.0);
-                copy_in(&mut c.vel[r.clone()], v, |s| s.0);
-                copy_in(&mut c.ang_vel[r.clone()], w, |s| s.0);
-                copy_in(&mut c.ori[r], o, |s| s.0);
+    }
+    // State: table by table (bevy's contiguous access), each component slice skipped at once unless some
+    // element of it was written after the last exchange. A table whose particles have consecutive indices
+    // — the usual case, as particles are spawned in index order — is copied in one range on the first step.
+    match q.contiguous_iter() {
+        _ if !state_written => {}
+        Ok(tables) => {
+            for (idx, x, v, w, o) in tables {
+                debug_assert!(idx.iter().all(|i| (i.0 as usize) < n), "ParticleIndex out of range 0..{n}: indices must be dense");
+                copy_written(&mut c.pos, idx, &x, since, |s| s.0);
+                copy_written(&mut c.vel, idx, &v, since, |s| s.0);
+                copy_written(&mut c.ang_vel, idx, &w, since, |s| s.0);
+                copy_written(&mut c.ori, idx, &o, since, |s| s.0);
             }
-            None => {
-                for (k, i) in idx.iter().enumerate() {
-                    let i = i.0 as usize;
-                    debug_assert!(i < n, "ParticleIndex {i} out of range 0..{n}: indices must be dense");
-                    c.pos[i] = x[k].0;
-                    c.vel[i] = v[k].0;
-                    c.ang_vel[i] = w[k].0;
-                    c.ori[i] = o[k].0;
+        }
+        // not readable by table (sparse-set storage): entity by entity, the same rule
+        Err(_) => {
+            let written = |t: Tick| since.is_none_or(|at| t.is_newer_than(at, ticks.this_run()));
+            for (idx, x, v, w, o) in &q {
+                let i = idx.0 as usize;
+                if written(x.last_changed()) {
+                    c.pos[i] = x.0;
+                }
+                if written(v.last_changed()) {
+                    c.vel[i] = v.0;
+                }
+                if written(w.last_changed()) {
+                    c.ang_vel[i] = w.0;
+                }
+                if written(o.last_changed()) {
+                    c.ori[i] = o.0;
                 }
             }
         }
     }
+    synced.0 = Some(ticks.this_run());
 }
 
 /// The index range of a table whose particles' indices are consecutive, ascending.
@@ -220,14 +235,10 @@ fn copy_in<S, T>(dst: &mut [T], src: &[S], f: impl Fn(&S) -> T) {
 /// The components [`scatter_particles`] writes.
 pub type ScatterQuery<'a> = (&'a ParticleIndex, &'a mut Position, &'a mut Velocity, &'a mut AngularVelocity, &'a mut Orientation);
 
-/// Write the integrated state back to the components (set `Scatter`).
-pub fn scatter_particles(
-    cache: Res<ParticleCache>,
-    mut q: Query<ScatterQuery, With<Particle>>,
-    mut scattered: ResMut<ScatteredAt>,
-    ticks: SystemChangeTick,
-) {
-    scattered.0 = Some(ticks.this_run());
+/// Write the integrated state back to the components: at the end of a batch of steps
+/// ([`crate::Sim::run_steps`]), or in set `Scatter` with [`StateWriteBack::EveryStep`].
+pub fn scatter_particles(cache: Res<ParticleCache>, mut q: Query<ScatterQuery, With<Particle>>, mut synced: ResMut<SyncedAt>, ticks: SystemChangeTick) {
+    synced.0 = Some(ticks.this_run());
     let c = &*cache;
     let Ok(tables) = q.contiguous_iter_mut() else {
         // not readable by table (sparse-set storage): entity by entity
@@ -284,14 +295,16 @@ mod tests {
         e.id()
     }
 
-    /// Gather copies every particle to its index — whether a table's indices run consecutively (one range)
-    /// or not (one by one), across the two tables a `Kinematic` marker makes — and picks up a property that
-    /// changed between steps, and only then re-reads properties; scatter writes the state back.
+    /// Gather copies every particle to its index on the first run, across the two tables a `Kinematic`
+    /// marker makes (indices out of order in one); re-reads properties only when one changed; later copies
+    /// only the state components written since the last gather or scatter, element by element, so arrays
+    /// that are ahead of the components (as during a batch of steps) keep their values; scatter writes the
+    /// state back.
     #[test]
-    fn gather_follows_indices_and_changed_properties_and_scatter_writes_back() {
+    fn gather_copies_what_was_written_since_the_last_exchange_and_scatter_writes_back() {
         let mut world = World::new();
         world.insert_resource(ParticleCache::default());
-        world.insert_resource(ScatteredAt::default());
+        world.insert_resource(SyncedAt::default());
         // indices out of spawn order in the dynamic table, one kinematic particle in a table of its own
         let ids: Vec<Entity> = [(3, false), (0, false), (2, true), (1, false)].iter().map(|&(k, kin)| spawn(&mut world, k, kin)).collect();
         let mut gather = bevy_ecs::schedule::Schedule::default();
@@ -321,20 +334,30 @@ mod tests {
         assert_eq!(world.get::<Position>(ids[2]).unwrap().0, DVec3::splat(7.0));
         assert_eq!(world.get::<Orientation>(ids[3]).unwrap().0, DQuat::from_rotation_z(0.5));
         assert_eq!(world.get::<Position>(ids[0]).unwrap().0, DVec3::new(3.0, 0.0, 0.0));
-        // after a scatter, with nothing else written, a gather copies nothing: a value planted in the
-        // cache without change detection survives it
-        world.resource_mut::<ParticleCache>().bypass_change_detection().vel[0] = DVec3::splat(-5.0);
+        // after a scatter, with nothing else written, a gather copies nothing: the arrays may be ahead of
+        // the components (within a batch of steps they are), and a value planted there survives
+        world.resource_mut::<ParticleCache>().vel[0] = DVec3::splat(-5.0);
+        world.resource_mut::<ParticleCache>().pos[3] = DVec3::splat(-6.0);
         gather.run(&mut world);
         assert_eq!(world.resource::<ParticleCache>().vel[0], DVec3::splat(-5.0));
-        // a component written after the scatter is picked up (with every other particle's state)
+        // a component written after the last exchange is copied, and only that one: the same particle's
+        // other components and the other particles keep the arrays' (newer) values
         world.get_mut::<Velocity>(ids[3]).unwrap().0 = DVec3::X;
         gather.run(&mut world);
-        assert_eq!(world.resource::<ParticleCache>().vel[1], DVec3::X);
-        assert_eq!(world.resource::<ParticleCache>().vel[0], DVec3::ZERO);
-        // so is a cache written (with change detection) after the scatter: the components win
-        scatter.run(&mut world);
-        world.resource_mut::<ParticleCache>().pos[0] = DVec3::splat(9.0);
+        let c = world.resource::<ParticleCache>();
+        assert_eq!(c.vel[1], DVec3::X);
+        assert_eq!(c.vel[0], DVec3::splat(-5.0));
+        assert_eq!(c.pos[3], DVec3::splat(-6.0));
+        assert_eq!(c.pos[1], DVec3::new(1.0, 0.0, 0.0));
+        // a particle spawned later: the arrays grow, its state is copied, the others keep theirs
+        spawn(&mut world, 4, false);
         gather.run(&mut world);
-        assert_eq!(world.resource::<ParticleCache>().pos[0], DVec3::ZERO);
+        let c = world.resource::<ParticleCache>();
+        assert_eq!((c.len(), c.pos[4], c.mass[4]), (5, DVec3::new(4.0, 0.0, 0.0), 5.0));
+        assert_eq!(c.vel[0], DVec3::splat(-5.0));
+        // the same in the kinematic particle's table
+        world.get_mut::<Position>(ids[2]).unwrap().0 = DVec3::splat(8.0);
+        gather.run(&mut world);
+        assert_eq!(world.resource::<ParticleCache>().pos[2], DVec3::splat(8.0));
     }
 }
