@@ -355,6 +355,13 @@ mod tests {
         let c = world.resource::<ParticleCache>();
         assert_eq!((c.len(), c.pos[4], c.mass[4]), (5, DVec3::new(4.0, 0.0, 0.0), 5.0));
         assert_eq!(c.vel[0], DVec3::splat(-5.0));
+        // a particle made kinematic moves to another table with its change ticks: its flag is re-read, its
+        // state (the arrays' newer values) is not overwritten
+        world.entity_mut(ids[1]).insert(Kinematic);
+        gather.run(&mut world);
+        let c = world.resource::<ParticleCache>();
+        assert!(c.kinematic[0]);
+        assert_eq!(c.vel[0], DVec3::splat(-5.0));
         // the same in the kinematic particle's table
         world.get_mut::<Position>(ids[2]).unwrap().0 = DVec3::splat(8.0);
         gather.run(&mut world);
