@@ -142,62 +142,86 @@ type WallEntry = (u32, u16, Touch, ContactPoint, u32);
 /// Particles per task of the wall detection (the output of one task is one small vector).
 const WALL_CHUNK: usize = 128;
 
+/// The wall detection's per-task output buffers, kept from step to step ([`detect_wall_contacts`]'s
+/// `Local`): once they have grown, a step allocates nothing. Vectors allocated inside the tasks and freed
+/// by the caller made every task twice as slow on 2 threads as on 1 (the allocator's per-thread arenas),
+/// and the detection slower on 2 threads than on 1 (BENCHMARKS.md, "Tried").
+#[derive(Default)]
+pub struct WallScratch {
+    chunks: Vec<Vec<WallEntry>>,
+}
+
+/// Most bytes per particle the wall detection's kept buffers may hold after a step (the drum's mixing bed
+/// needs ~5, a settled bed ~15 and more).
+const SCRATCH_BYTES_PER_PARTICLE: usize = 8;
+
+
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the
 /// law decides when they end), then gains the parts it newly touches.
-pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: Res<ParticleCache>, mut wc: ResMut<WallContacts>) {
+pub fn detect_wall_contacts(
+    walls: Res<Walls>,
+    list: Res<NeighborList>,
+    cache: Res<ParticleCache>,
+    mut wc: ResMut<WallContacts>,
+    mut scratch: Local<WallScratch>,
+) {
     let c = &*cache;
     let n = c.len();
+    let chunks = &mut scratch.chunks;
+    chunks.resize_with(n.div_ceil(WALL_CHUNK), Vec::new);
     let old = &*wc;
-    let chunks: Vec<Vec<WallEntry>> = (0..n.div_ceil(WALL_CHUNK))
-        .into_par_iter()
-        .map(|chunk| {
-            let mut out: Vec<WallEntry> = Vec::new();
-            for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
-                let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
-                let agitator_parts = list.agitator_near(p);
-                if near_mask == 0 && agitator_parts.is_empty() && old.of(p).is_empty() {
-                    continue; // most grains: nothing in reach, nothing kept
-                }
-                let (x, r) = (c.pos[p], c.radius[p]);
-                let first = out.len();
-                // 1. contacts kept from the last step
-                for k in old.of(p) {
-                    if old.touch[k].is_real() {
-                        let near = walls.list[old.wall[k] as usize].shape.nearest(x);
-                        let cp = ContactPoint { normal: near.normal, normal_prev: old.contact[k].normal, overlap_m: r - near.gap_m };
-                        out.push((p as u32, old.wall[k], Touch::Existing, cp, k as u32));
-                    }
-                }
-                // 2. new contacts with parts not already touched
-                let rho = (x.y * x.y + x.z * x.z).sqrt();
-                let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
-                for &id in statics.chain(agitator_parts.iter()) {
-                    let w = &walls.list[id as usize];
-                    if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
-                        continue;
-                    }
-                    if out[first..].iter().any(|e| e.1 == id) {
-                        continue;
-                    }
-                    let near = w.shape.nearest(x);
-                    if near.gap_m >= r {
-                        continue;
-                    }
-                    let cp = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
-                    out.push((p as u32, id, Touch::New, cp, NO_SLOT));
+    chunks.par_iter_mut().enumerate().for_each(|(chunk, out)| {
+        out.clear();
+        for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
+            let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);
+            let agitator_parts = list.agitator_near(p);
+            if near_mask == 0 && agitator_parts.is_empty() && old.of(p).is_empty() {
+                continue; // most grains: nothing in reach, nothing kept
+            }
+            let (x, r) = (c.pos[p], c.radius[p]);
+            let first = out.len();
+            // 1. contacts kept from the last step
+            for k in old.of(p) {
+                if old.touch[k].is_real() {
+                    let near = walls.list[old.wall[k] as usize].shape.nearest(x);
+                    let cp = ContactPoint { normal: near.normal, normal_prev: old.contact[k].normal, overlap_m: r - near.gap_m };
+                    out.push((p as u32, old.wall[k], Touch::Existing, cp, k as u32));
                 }
             }
-            out
-        })
-        .collect();
+            // 2. new contacts with parts not already touched
+            let rho = (x.y * x.y + x.z * x.z).sqrt();
+            let statics = walls.always.iter().enumerate().filter(|(k, _)| near_mask >> k & 1 == 1).map(|(_, id)| id);
+            for &id in statics.chain(agitator_parts.iter()) {
+                let w = &walls.list[id as usize];
+                if rho - r > w.rho_max_m || x.x + r < w.x_range_m[0] || x.x - r > w.x_range_m[1] || w.gap_lower_bound(x, rho) >= r {
+                    continue;
+                }
+                if out[first..].iter().any(|e| e.1 == id) {
+                    continue;
+                }
+                let near = w.shape.nearest(x);
+                if near.gap_m >= r {
+                    continue;
+                }
+                let cp = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
+                out.push((p as u32, id, Touch::New, cp, NO_SLOT));
+            }
+        }
+        // What the settled bed's first steps grew is given back as the bed loosens: a buffer keeps at most a
+        // quarter more than its entries and 4 more (a large run has ~2000 buffers, ~2 B per grain when empty).
+        if out.capacity() > out.len() + out.len() / 4 + 4 {
+            out.shrink_to(out.len() + out.len() / 8 + 2);
+        }
+    });
     // Exact allocations every step: refilling last step's arrays would keep the capacity of the largest list
     // ever held (the settled bed's, several times the mixing bed's) for the whole run.
     let total: usize = chunks.iter().map(Vec::len).sum();
     // Last step's list is read only by the scan above: free it before the new one is allocated, so a bed
     // with many wall contacts does not hold the two lists and the scan's output at once.
     *wc = WallContacts::default();
-    let mut next = WallContacts {
+    let next = &mut *wc;
+    *next = WallContacts {
         start: Vec::new(),
         particle: Vec::with_capacity(total),
         wall: Vec::with_capacity(total),
@@ -209,7 +233,7 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         new_slots: Vec::new(),
         remap: Vec::with_capacity(total),
     };
-    for (p, w, touch, cp, before) in chunks.into_iter().flatten() {
+    for &(p, w, touch, cp, before) in chunks.iter().flatten() {
         if touch == Touch::New {
             next.new_slots.push(next.particle.len() as u32);
         }
@@ -220,5 +244,10 @@ pub fn detect_wall_contacts(walls: Res<Walls>, list: Res<NeighborList>, cache: R
         next.remap.push(before);
     }
     next.index_by_particle(n);
-    *wc = next;
+    // A settled bed (a large run's first steps, where its peak memory is set) has several times the mixing
+    // bed's wall contacts: there the buffers are freed, as the per-step vectors were, rather than kept.
+    let kept_bytes: usize = chunks.iter().map(|c| c.capacity() * std::mem::size_of::<WallEntry>()).sum();
+    if kept_bytes > SCRATCH_BYTES_PER_PARTICLE * n {
+        chunks.clear();
+    }
 }
