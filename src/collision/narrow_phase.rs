@@ -151,9 +151,11 @@ pub struct WallScratch {
     chunks: Vec<Vec<WallEntry>>,
 }
 
-/// Most bytes per particle the wall detection's kept buffers may hold after a step (the drum's mixing bed
-/// needs ~5, a settled bed ~15 and more).
-const SCRATCH_BYTES_PER_PARTICLE: usize = 8;
+/// Most bytes the wall detection's buffers may keep after a step: the drum's mixing bed needs ~20 KiB. A
+/// large run (2.5·10⁵ grains: ~1 MiB) or a settled bed frees them at every step, as the per-task vectors
+/// were: kept, they raised the scaling run's peak by ~25 bytes per grain (997–1005 → 1024–1028), and that
+/// run's peak memory matters more than these microseconds.
+pub(crate) const SCRATCH_KEEP_MAX_BYTES: usize = 256 << 10;
 
 
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
@@ -208,11 +210,6 @@ pub fn detect_wall_contacts(
                 out.push((p as u32, id, Touch::New, cp, NO_SLOT));
             }
         }
-        // What the settled bed's first steps grew is given back as the bed loosens: a buffer keeps at most a
-        // quarter more than its entries and 4 more (a large run has ~2000 buffers, ~2 B per grain when empty).
-        if out.capacity() > out.len() + out.len() / 4 + 4 {
-            out.shrink_to(out.len() + out.len() / 8 + 2);
-        }
     });
     // Exact allocations every step: refilling last step's arrays would keep the capacity of the largest list
     // ever held (the settled bed's, several times the mixing bed's) for the whole run.
@@ -244,10 +241,14 @@ pub fn detect_wall_contacts(
         next.remap.push(before);
     }
     next.index_by_particle(n);
-    // A settled bed (a large run's first steps, where its peak memory is set) has several times the mixing
-    // bed's wall contacts: there the buffers are freed, as the per-step vectors were, rather than kept.
     let kept_bytes: usize = chunks.iter().map(|c| c.capacity() * std::mem::size_of::<WallEntry>()).sum();
-    if kept_bytes > SCRATCH_BYTES_PER_PARTICLE * n {
+    if kept_bytes > SCRATCH_KEEP_MAX_BYTES {
         chunks.clear();
+    } else {
+        // what a denser bed grew is given back as it loosens: a buffer keeps at most a quarter more than its
+        // entries, and 4 more
+        for out in chunks.iter_mut().filter(|c| c.capacity() > c.len() + c.len() / 4 + 4) {
+            out.shrink_to(out.len() + out.len() / 8 + 2);
+        }
     }
 }

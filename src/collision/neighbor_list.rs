@@ -45,6 +45,8 @@ pub struct NeighborList {
     pub agitator_near: Vec<u16>,
     /// The agitator's angle at the last build \[rad\].
     pub angle_at_build_rad: f64,
+    /// Per-task buffers of [`Self::find_agitator_parts`], kept from build to build while small.
+    agitator_scratch: Vec<Vec<u16>>,
 }
 
 impl NeighborList {
@@ -103,10 +105,12 @@ impl NeighborList {
         const CHUNK: usize = 512;
         let skin = self.skin_m;
         // per chunk: for each particle, its count and then its parts
-        let near: Vec<Vec<u16>> = (0..pos.len().div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|chunk| {
-                let mut out = Vec::new();
+        // per-task buffers kept from build to build: vectors allocated in the tasks and freed by the caller
+        // made this slower on 2 threads than on 1 (132 → 177 µs per build; kept: 72–96 µs, probes)
+        let mut near = std::mem::take(&mut self.agitator_scratch);
+        near.resize_with(pos.len().div_ceil(CHUNK), Vec::new);
+        near.par_iter_mut().enumerate().for_each(|(chunk, out)| {
+                out.clear();
                 for p in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
                     let (x, reach) = (pos[p], radius[p] + skin);
                     let rho = (x.y * x.y + x.z * x.z).sqrt();
@@ -125,13 +129,11 @@ impl NeighborList {
                     }
                     out[head] = (out.len() - head - 1) as u16;
                 }
-                out
-            })
-            .collect();
+            });
         self.agitator_near.clear();
         self.agitator_near_start.clear();
         self.agitator_near_start.push(0);
-        for chunk in near {
+        for chunk in &near {
             let mut k = 0;
             while k < chunk.len() {
                 let count = chunk[k] as usize;
@@ -141,6 +143,10 @@ impl NeighborList {
             }
         }
         self.angle_at_build_rad = walls.agitator_angle_rad;
+        // kept only while small (the drum: ~8 KiB), as the wall detection's buffers
+        if near.iter().map(|c| c.capacity() * 2).sum::<usize>() <= crate::collision::narrow_phase::SCRATCH_KEEP_MAX_BYTES {
+            self.agitator_scratch = near;
+        }
     }
 }
 
@@ -300,8 +306,11 @@ fn search_chunk(grid: &CellGrid, skin: f64, ks: std::ops::Range<usize>) -> Vec<[
 /// In chunks of the new list side by side, each starting its merge where its first pair would be in the
 /// old list (a serial merge was a stretch of every rebuild in which the other thread waited).
 fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
-    const CHUNK: usize = 4096;
-    let mut remap = vec![NO_SLOT; new.len()];
+    // Chunks of 1024 (the drum's ~11 000 pairs were 3 chunks of 4096: two for one thread, one for the
+    // other), each writing every one of its slots, so the array needs no serial fill first (merge 103–112
+    // → 40 µs per build on 2 threads, probes).
+    const CHUNK: usize = 1024;
+    let mut remap = vec![0; new.len()];
     remap.par_chunks_mut(CHUNK).zip(new.par_chunks(CHUNK)).for_each(|(remap, new)| {
         let Some(first) = new.first() else { return };
         let mut k = old.partition_point(|o| o < first);
@@ -309,9 +318,7 @@ fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
             while k < old.len() && old[k] < *p {
                 k += 1;
             }
-            if k < old.len() && old[k] == *p {
-                *slot = k as u32;
-            }
+            *slot = if k < old.len() && old[k] == *p { k as u32 } else { NO_SLOT };
         }
     });
     remap
