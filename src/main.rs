@@ -22,14 +22,9 @@ fn main() {
 /// particle, together with the compact contact lists), while the drum's arrays (< 1 MiB) stay on the heap:
 /// with 128 KiB they were mapped afresh at every rebuild, 6× the page faults and a lower 2-thread speed-up.
 /// Measured in BENCHMARKS.md.
-///
-/// The heap below that threshold keeps up to 64 MiB of free space instead of glibc's default 128 KiB
-/// (`M_TRIM_THRESHOLD`, fixed once the mmap threshold is): a Verlet rebuild of the drum frees and allocates
-/// again a few hundred KiB of arrays, and with the default trim every rebuild touched fresh pages, page
-/// faults that cost the most on 2 threads (contact remap 160–194 → 100–121 µs per rebuild, probes).
 fn return_large_blocks_to_the_os() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets allocator parameters; it is called before any thread exists.
+    // SAFETY: mallopt only sets an allocator parameter; it is called before any thread exists.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
     }
