@@ -375,8 +375,9 @@ impl PairIncidence {
 
 /// Arrays up to this many elements are reordered by a copy, side by side over the threads (the drum's
 /// contact remap 160–194 → 121–129 µs per rebuild on 2 threads, its history remap 39–43 → 25–27, probes);
-/// larger ones in place, serially (a copy of those would set a large run's peak memory).
-const GATHER_COPY_MAX: usize = 1 << 15;
+/// larger ones in place, serially (a copy of those would set a large run's peak memory; with a limit of
+/// 2¹⁵ the scaling series' 1.6·10⁴-grain run, ~14 000 entries, peaked 3.5–5 MB higher).
+const GATHER_COPY_MAX: usize = 1 << 13;
 
 /// `v[k] ← v[from[k]]` for every k, then `v` cut to `from.len()` and its capacity set to `room`: a Verlet
 /// rebuild's reordering of a per-contact array, done in place. `from` holds distinct indices of `v`.
