@@ -153,10 +153,8 @@ pub struct WallScratch {
 
 /// Most bytes the wall detection's buffers may keep after a step: the drum's mixing bed needs ~20 KiB. A
 /// large run (2.5·10⁵ grains: ~1 MiB) or a settled bed frees them at every step, as the per-task vectors
-/// were: kept, they raised the scaling run's peak by ~25 bytes per grain (997–1005 → 1024–1028), and that
-/// run's peak memory matters more than these microseconds.
+/// were: there the memory matters more than these microseconds.
 pub(crate) const SCRATCH_KEEP_MAX_BYTES: usize = 256 << 10;
-
 
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the

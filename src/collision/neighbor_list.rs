@@ -110,26 +110,26 @@ impl NeighborList {
         let mut near = std::mem::take(&mut self.agitator_scratch);
         near.resize_with(pos.len().div_ceil(CHUNK), Vec::new);
         near.par_iter_mut().enumerate().for_each(|(chunk, out)| {
-                out.clear();
-                for p in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
-                    let (x, reach) = (pos[p], radius[p] + skin);
-                    let rho = (x.y * x.y + x.z * x.z).sqrt();
-                    let head = out.len();
-                    out.push(0);
-                    for &id in walls.parts_near_x(x.x) {
-                        let w = &walls.list[id as usize];
-                        let far = rho - reach > w.rho_max_m
-                            || x.x + reach < w.x_range_m[0]
-                            || x.x - reach > w.x_range_m[1]
-                            || w.gap_lower_bound(x, rho) >= reach
-                            || w.shape.nearest(x).gap_m >= reach;
-                        if !far {
-                            out.push(id);
-                        }
+            out.clear();
+            for p in chunk * CHUNK..((chunk + 1) * CHUNK).min(pos.len()) {
+                let (x, reach) = (pos[p], radius[p] + skin);
+                let rho = (x.y * x.y + x.z * x.z).sqrt();
+                let head = out.len();
+                out.push(0);
+                for &id in walls.parts_near_x(x.x) {
+                    let w = &walls.list[id as usize];
+                    let far = rho - reach > w.rho_max_m
+                        || x.x + reach < w.x_range_m[0]
+                        || x.x - reach > w.x_range_m[1]
+                        || w.gap_lower_bound(x, rho) >= reach
+                        || w.shape.nearest(x).gap_m >= reach;
+                    if !far {
+                        out.push(id);
                     }
-                    out[head] = (out.len() - head - 1) as u16;
                 }
-            });
+                out[head] = (out.len() - head - 1) as u16;
+            }
+        });
         self.agitator_near.clear();
         self.agitator_near_start.clear();
         self.agitator_near_start.push(0);
