@@ -9,7 +9,6 @@
 //! order, whatever the thread count.
 
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
 use glam::DVec3;
 
 /// What the narrow phase stores for a real contact: the current normal (from body 1 to body 2) and
@@ -373,33 +372,15 @@ impl PairIncidence {
     }
 }
 
-/// Arrays up to this many elements are reordered by a copy, side by side over the threads (the drum's
-/// contact remap 160–194 → 121–129 µs per rebuild on 2 threads, its history remap 39–43 → 25–27, probes);
-/// larger ones in place, serially (a copy of those would set a large run's peak memory; with a limit of
-/// 2¹⁵ the scaling series' 1.6·10⁴-grain run, ~14 000 entries, peaked 3.5–5 MB higher).
-const GATHER_COPY_MAX: usize = 1 << 13;
-
 /// `v[k] ← v[from[k]]` for every k, then `v` cut to `from.len()` and its capacity set to `room`: a Verlet
 /// rebuild's reordering of a per-contact array, done in place. `from` holds distinct indices of `v`.
 ///
-/// Up to [`GATHER_COPY_MAX`] elements, it is a copy. Above, a copy would hold the old and the new array
-/// at once, and a large run's peak memory is that moment (the law history is the largest array), so the
-/// reordering is done in place. There the extra memory is one `u32`
+/// A copy into a new array would hold the old and the new array at once, and a large run's peak memory is
+/// that moment (the law history, ~86 B per contact, is the largest). Here the extra memory is one `u32`
 /// per old element: `dest[e]`, where element e goes. Each chain is followed from an element to the slot it
 /// fills, carrying the element it displaces, until the displaced one is not wanted (dropped, or the stale
 /// copy a chain's start left behind).
-pub fn gather_in_place<T: Copy + Send + Sync>(v: &mut Vec<T>, from: &[u32], room: usize) {
-    if v.len() <= GATHER_COPY_MAX {
-        let mut next = Vec::with_capacity(room.max(from.len()));
-        next.par_extend(from.par_iter().map(|&e| v[e as usize]));
-        *v = next;
-    } else {
-        gather_by_cycles(v, from, room);
-    }
-}
-
-/// [`gather_in_place`]'s in-place reordering, for any length.
-fn gather_by_cycles<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
+pub fn gather_in_place<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
     const NONE: u32 = u32::MAX;
     let mut dest = vec![NONE; v.len()];
     for (k, &e) in from.iter().enumerate() {
@@ -466,22 +447,12 @@ mod tests {
                 idx.sort_unstable(); // the monotone case
             }
             let copy: Vec<u64> = idx.iter().map(|&e| v[e as usize]).collect();
+            let mut w = v.clone();
             let room = idx.len() + 3;
-            // both ways of reordering: the copy that short arrays take, and the cycles of long ones
-            for way in [super::gather_in_place::<u64>, super::gather_by_cycles::<u64>] {
-                let mut w = v.clone();
-                way(&mut w, &idx, room);
-                assert_eq!(w, copy, "case {case}: from = {idx:?}");
-                assert!(w.capacity() >= room, "case {case}: capacity {} < room {room}", w.capacity());
-            }
+            super::gather_in_place(&mut w, &idx, room);
+            assert_eq!(w, copy, "case {case}: from = {idx:?}");
+            assert!(w.capacity() >= room, "case {case}: capacity {} < room {room}", w.capacity());
         }
-        // an array above the copy limit goes by cycles through the public function too
-        let n = super::GATHER_COPY_MAX + 100;
-        let v: Vec<u64> = (0..n as u64).collect();
-        let idx: Vec<u32> = (0..n as u32).rev().step_by(3).collect();
-        let mut w = v.clone();
-        super::gather_in_place(&mut w, &idx, idx.len());
-        assert_eq!(w, idx.iter().map(|&e| e as u64).collect::<Vec<_>>());
     }
 
     use super::*;
