@@ -143,18 +143,12 @@ type WallEntry = (u32, u16, Touch, ContactPoint, u32);
 const WALL_CHUNK: usize = 128;
 
 /// The wall detection's per-task output buffers, kept from step to step ([`detect_wall_contacts`]'s
-/// `Local`): once they have grown, a step allocates nothing. Vectors allocated inside the tasks and freed
-/// by the caller made every task twice as slow on 2 threads as on 1 (the allocator's per-thread arenas),
-/// and the detection slower on 2 threads than on 1 (BENCHMARKS.md, "Tried").
+/// `Local`, bounded by [`super::keep_small_buffers`]): once they have grown, a step allocates nothing.
+/// With vectors allocated in the tasks the detection was slower on 2 threads than on 1.
 #[derive(Default)]
 pub struct WallScratch {
     chunks: Vec<Vec<WallEntry>>,
 }
-
-/// Most bytes the wall detection's buffers may keep after a step: the drum's mixing bed needs ~20 KiB. A
-/// large run (2.5·10⁵ grains: ~1 MiB) or a settled bed frees them at every step, as the per-task vectors
-/// were: there the memory matters more than these microseconds.
-pub(crate) const SCRATCH_KEEP_MAX_BYTES: usize = 256 << 10;
 
 /// Particle–wall detection and geometry (set `NarrowPhase`): rebuild the compact wall-contact list.
 /// Each particle keeps its real contacts of the last step (geometry updated, whatever the overlap: the
@@ -215,8 +209,7 @@ pub fn detect_wall_contacts(
     // Last step's list is read only by the scan above: free it before the new one is allocated, so a bed
     // with many wall contacts does not hold the two lists and the scan's output at once.
     *wc = WallContacts::default();
-    let next = &mut *wc;
-    *next = WallContacts {
+    let mut next = WallContacts {
         start: Vec::new(),
         particle: Vec::with_capacity(total),
         wall: Vec::with_capacity(total),
@@ -239,14 +232,6 @@ pub fn detect_wall_contacts(
         next.remap.push(before);
     }
     next.index_by_particle(n);
-    let kept_bytes: usize = chunks.iter().map(|c| c.capacity() * std::mem::size_of::<WallEntry>()).sum();
-    if kept_bytes > SCRATCH_KEEP_MAX_BYTES {
-        chunks.clear();
-    } else {
-        // what a denser bed grew is given back as it loosens: a buffer keeps at most a quarter more than its
-        // entries, and 4 more
-        for out in chunks.iter_mut().filter(|c| c.capacity() > c.len() + c.len() / 4 + 4) {
-            out.shrink_to(out.len() + out.len() / 8 + 2);
-        }
-    }
+    *wc = next;
+    super::keep_small_buffers(chunks);
 }

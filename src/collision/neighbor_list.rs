@@ -105,7 +105,7 @@ impl NeighborList {
         const CHUNK: usize = 512;
         let skin = self.skin_m;
         // per chunk: for each particle, its count and then its parts
-        // per-task buffers kept from build to build: vectors allocated in the tasks and freed by the caller
+        // per-task buffers kept from build to build (`keep_small_buffers`): vectors allocated in the tasks
         // made this slower on 2 threads than on 1 (132 → 177 µs per build; kept: 72–96 µs, probes)
         let mut near = std::mem::take(&mut self.agitator_scratch);
         near.resize_with(pos.len().div_ceil(CHUNK), Vec::new);
@@ -143,10 +143,8 @@ impl NeighborList {
             }
         }
         self.angle_at_build_rad = walls.agitator_angle_rad;
-        // kept only while small (the drum: ~8 KiB), as the wall detection's buffers
-        if near.iter().map(|c| c.capacity() * 2).sum::<usize>() <= crate::collision::narrow_phase::SCRATCH_KEEP_MAX_BYTES {
-            self.agitator_scratch = near;
-        }
+        super::keep_small_buffers(&mut near);
+        self.agitator_scratch = near;
     }
 }
 
