@@ -128,9 +128,13 @@ impl Sim {
 /// other workers run a helper that takes pending work (`rayon::yield_now`) until `work` is done, and yields
 /// the processor to the OS between tries, so a machine with more runnable threads than cores loses little.
 /// The results do not depend on it: every reduction has a fixed order.
+///
+/// `work` starts only once every helper has started. Otherwise a worker could steal a piece of `work` first
+/// and pick up its helper while waiting inside that piece: the helper would spin until `work` ends, and
+/// `work` would wait for the piece — a deadlock that hung a CI run once (2026-12-14, `tests/cli_run.rs`).
 fn with_helpers_awake<R>(work: impl FnOnce() -> R) -> R {
     use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     /// Ends the helpers however `work` ends (a panic included: a helper left running would spin forever).
     struct Stop(Arc<AtomicBool>);
     impl Drop for Stop {
@@ -139,12 +143,15 @@ fn with_helpers_awake<R>(work: impl FnOnce() -> R) -> R {
         }
     }
     let running = Arc::new(AtomicBool::new(true));
+    let started = Arc::new(AtomicUsize::new(0));
     let caller = rayon::current_thread_index();
-    let flag = running.clone();
+    let helpers = rayon::current_num_threads() - usize::from(caller.is_some());
+    let (flag, count) = (running.clone(), started.clone());
     rayon::spawn_broadcast(move |ctx| {
         if Some(ctx.index()) == caller {
             return; // the caller's own copy: it is busy with `work`
         }
+        count.fetch_add(1, Ordering::AcqRel);
         while flag.load(Ordering::Acquire) {
             if rayon::yield_now() != Some(rayon::Yield::Executed) {
                 std::thread::yield_now();
@@ -152,5 +159,9 @@ fn with_helpers_awake<R>(work: impl FnOnce() -> R) -> R {
         }
     });
     let _stop = Stop(running);
+    // Before `work` exists no job of it can be stolen, so every helper starts at the top of its worker.
+    while started.load(Ordering::Acquire) < helpers {
+        std::thread::yield_now();
+    }
     work()
 }
