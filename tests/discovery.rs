@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use grist::discovery::fit::VerdictKind;
-use grist::discovery::measured::read_csv;
+use grist::discovery::measured::read_csv_with_mass;
 use grist::discovery::runs::JobOptions;
 use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
 use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
@@ -72,22 +72,34 @@ fn out_dir(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery").join(name)
 }
 
-/// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`.
-fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool) -> Discovery {
+/// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`; `weigh`: the
+/// synthetic measurements include the weighed charge.
+fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool, weigh: bool) -> Discovery {
     let scene = load_scene(&scene_path()).unwrap();
     let dir = out_dir(name);
     let hide: Vec<EffectSpec> = hide.iter().map(|(n, v)| EffectSpec { name: n.to_string(), value: *v }).collect();
-    let measured = twin(
+    let (measured, measured_mass) = twin(
         &scene,
-        &TwinOptions { hide, noise_rel: 0.03, seed: 11, speeds: SPEEDS.to_vec(), jobs: jobs(), threads: Some(2), out_dir: dir.clone() },
+        &TwinOptions {
+            hide,
+            noise_rel: 0.03,
+            seed: 11,
+            speeds: SPEEDS.to_vec(),
+            jobs: jobs(),
+            threads: Some(2),
+            out_dir: dir.clone(),
+            weigh_charge: weigh,
+        },
     )
     .unwrap();
-    assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), measured, "measured.csv round-trips");
+    assert_eq!(read_csv_with_mass(&dir.join("measured.csv")).unwrap(), (measured.clone(), measured_mass), "measured.csv round-trips");
+    assert_eq!(measured_mass.is_some(), weigh);
     let effects = effects.map(|e| e.iter().map(|s| s.to_string()).collect()).unwrap_or_else(library);
     discover(
         &scene,
         &DiscoverOptions {
             measured,
+            measured_mass,
             measured_source: format!("twin {name}"),
             effects,
             jobs: jobs(),
@@ -119,7 +131,7 @@ fn twin_experiments_on_the_test_scene() {
         ("wall_friction", 0.15),
         ("drive_losses", 8.0),
     ] {
-        let d = experiment(effect, &[(effect, value)], None, true);
+        let d = experiment(effect, &[(effect, value)], None, true, true);
         let got = fitted(&d, effect);
         let after = d.mean_abs_rel_error_corrected.unwrap_or(f64::NAN);
         summary.push(format!(
@@ -144,6 +156,10 @@ fn twin_experiments_on_the_test_scene() {
             _ => false,
         };
         assert!(ok, "{effect}: {:?}", d.verdict);
+        // with the charge weighed, the density deficit has no look-alike: it must be named alone
+        if effect == "density_scale" {
+            assert_eq!(d.verdict.kind, VerdictKind::Named, "{:?}", d.verdict);
+        }
         // within 25 % of the effect's size |θ − θ_off| (the same as 25 % of θ for effects that are off at 0)
         let off = EffectRegistry::default().get(effect).unwrap().param().off;
         assert!((got - value).abs() <= 0.25 * (value - off).abs(), "{effect}: fitted {got}, hidden {value}");
@@ -160,7 +176,7 @@ fn twin_experiments_on_the_test_scene() {
         assert_eq!(corrected.file.effects[0].name, d.verdict.models[0]);
     }
     // negative control 1: nothing hidden
-    let d = experiment("nothing", &[], None, false);
+    let d = experiment("nothing", &[], None, false, true);
     summary.push(format!(
         "nothing hidden: {:?} {:?} (baseline χ² {:.2}, p {:.3})",
         d.verdict.kind, d.verdict.models, d.residuals.chi2, d.residuals.p_value
@@ -170,28 +186,32 @@ fn twin_experiments_on_the_test_scene() {
     // negative control 2: the hidden effect is not in the library
     let without: Vec<String> = library().into_iter().filter(|n| n != "density_scale").collect();
     let without: Vec<&str> = without.iter().map(|s| s.as_str()).collect();
-    let d = experiment("density_scale_removed", &[("density_scale", 2.0)], Some(&without), true);
+    let d = experiment("density_scale_removed", &[("density_scale", 2.0)], Some(&without), true, true);
     summary.push(format!("density_scale hidden, not in the library: {:?} {:?}", d.verdict.kind, d.verdict.models));
     println!("{}", summary.last().unwrap());
     assert_ne!(d.verdict.kind, VerdictKind::Named, "a confident wrong name: {:?}", d.verdict);
     // negative control 3: two effects at once
-    let d = experiment("two", &[("density_scale", 2.2), ("drive_losses", 15.0)], None, true);
+    let d = experiment("two", &[("density_scale", 2.2), ("drive_losses", 15.0)], None, true, true);
     summary.push(format!("density_scale=2.2 + drive_losses=15: {:?} {:?}", d.verdict.kind, d.verdict.models));
     println!("{}", summary.last().unwrap());
     let names_both = d.verdict.models.first().is_some_and(|m| m.contains("density_scale") && m.contains("drive_losses"));
     let dominant = d.verdict.kind == VerdictKind::Partial && d.verdict.models.iter().any(|m| m == "density_scale");
-    // The rule of the single-effect experiments above: the dominant effect may be named through a look-alike
-    // that step 4 flagged as not separable from it, provided the verdict then names it too (in a `partial`
-    // verdict, the reason lists the dominant member's look-alikes). Added when this engine version's
-    // realization named rolling_resistance (flagged ~ density_scale) + drive_losses.
-    let flagged = |a: &str, b: &str| d.collinearity.iter().any(|c| !c.separable && ((c.a == a && c.b == b) || (c.a == b && c.b == a)));
-    let through_look_alike = d.verdict.kind == VerdictKind::Partial
-        && d.verdict.models.len() == 2
-        && d.verdict.models[0].contains("drive_losses")
-        && flagged(&d.verdict.models[1], "density_scale")
-        && d.verdict.reason.contains("cannot be told from")
-        && d.verdict.reason.contains("density_scale");
-    assert!(names_both || dominant || through_look_alike, "{:?}", d.verdict);
+    // (With power data alone the pair was once named through density's look-alike rolling_resistance;
+    // the weighed charge tells them apart.)
+    assert!(names_both || dominant, "{:?}", d.verdict);
+    // power only (the charge not weighed): the density deficit and rolling resistance have collinear
+    // signatures, so the verdict may name both; it must say so and say how to separate them
+    let d = experiment("density_scale_power_only", &[("density_scale", 2.0)], None, true, false);
+    summary.push(format!("density_scale=2.0, power only: {:?} {:?}", d.verdict.kind, d.verdict.models));
+    println!("{}", summary.last().unwrap());
+    assert!(d.verdict.models.iter().any(|m| m == "density_scale"), "{:?}", d.verdict);
+    match d.verdict.kind {
+        VerdictKind::Named => {}
+        VerdictKind::Ambiguous => {
+            assert!(d.verdict.advice.as_deref().is_some_and(|a| a.contains("weigh the bed")), "{:?}", d.verdict);
+        }
+        _ => panic!("density_scale, power only: {:?}", d.verdict),
+    }
     println!("\nsummary:\n{}", summary.join("\n"));
 }
 
@@ -204,7 +224,7 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(scene_path()).unwrap().replace(
         "experiment: None,",
-        "experiment: (source: \"test\", fill_fraction: 0.15, points: [(rev_per_s: 0.48, measured_power_w: 2.0), (rev_per_s: 0.63, measured_power_w: 2.6), (rev_per_s: 0.95, measured_power_w: 4.2), (rev_per_s: 1.27, measured_power_w: 6.4), (rev_per_s: 1.58, measured_power_w: 9.0)]),",
+        "experiment: (source: \"test\", fill_fraction: 0.15, bed_mass_kg: 0.8, points: [(rev_per_s: 0.48, measured_power_w: 2.0), (rev_per_s: 0.63, measured_power_w: 2.6), (rev_per_s: 0.95, measured_power_w: 4.2), (rev_per_s: 1.27, measured_power_w: 6.4), (rev_per_s: 1.58, measured_power_w: 9.0)]),",
     );
     let scene = dir.join("scene.ron");
     std::fs::write(&scene, text).unwrap();
@@ -233,9 +253,12 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     }
     assert!(stdout.contains("measurement σ not given: assumed 3 % + 0.5 W"), "{stdout}");
     assert!(stdout.contains("the experiment fills 15.0 %"), "{stdout}");
+    assert!(stdout.contains("the charge was weighed: 0.800 ± 0.016 kg (σ not given: assumed 2 %)"), "{stdout}");
+    assert!(stdout.contains("weighed charge: 0.800 kg against the simulated"), "{stdout}");
     let d: Discovery = serde_json::from_str(&std::fs::read_to_string(dir.join("discovery.json")).unwrap()).unwrap();
     assert_eq!(d.residuals.rows.len(), 5);
     assert!(d.residuals.rows.iter().all(|r| r.std_assumed && (r.measured_std_w - (0.03 * r.measured_w + 0.5)).abs() < 1e-12));
     assert!(d.audit.bed_mass_kg > 0.5 && d.audit.fill_fraction > 0.0);
     assert_eq!(d.models.len(), 1 + 6 + 15, "baseline, six singles, fifteen pairs");
+    assert!(d.models.iter().all(|m| m.predicted_bed_mass_kg.is_some() && m.dof + m.effects.len() == 6), "five speeds and the charge");
 }

@@ -233,6 +233,10 @@ pub struct TwinArgs {
     /// Output folder for measured.csv and truth.json.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also weigh the charge: a `bed_mass_kg` row (the simulated bed times the hidden effects' mass
+    /// factors, σ 2 %), which `discover` fits as one more data point.
+    #[arg(long)]
+    pub weigh_charge: bool,
     #[command(flatten)]
     pub run: WorkflowRunArgs,
 }
@@ -380,14 +384,20 @@ fn discover(args: DiscoverArgs) -> Result<(), RunError> {
     let scene = load_scene(&args.scene)?;
     let jobs = job_options(&scene, &args.run)?;
     let effects = library_subset(&args.effects)?;
-    let (measured, source) = match &args.measured {
-        Some(p) => (crate::discovery::measured::read_csv(p).map_err(RunError::Other)?, p.display().to_string()),
-        None => {
-            (crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?, format!("{} experiment block", args.scene.display()))
+    let (measured, measured_mass, source) = match &args.measured {
+        Some(p) => {
+            let (points, mass) = crate::discovery::measured::read_csv_with_mass(p).map_err(RunError::Other)?;
+            (points, mass, p.display().to_string())
         }
+        None => (
+            crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?,
+            crate::discovery::measured::mass_from_scene(&scene),
+            format!("{} experiment block", args.scene.display()),
+        ),
     };
     let opts = crate::discovery::DiscoverOptions {
         measured,
+        measured_mass,
         measured_source: source,
         effects,
         jobs,
@@ -436,11 +446,15 @@ fn twin(args: TwinArgs) -> Result<(), RunError> {
         jobs,
         threads: args.run.threads,
         out_dir: args.out.clone(),
+        weigh_charge: args.weigh_charge,
     };
-    let pts = crate::discovery::twin(&scene, &opts)?;
+    let (pts, mass) = crate::discovery::twin(&scene, &opts)?;
     println!("rev/s | synthetic power W | σ W");
     for p in &pts {
         println!("{:5.2} | {:8.3} | {:.3}", p.rev_per_s, p.power_w, p.std_w);
+    }
+    if let Some(m) = mass {
+        println!("weighed charge: {:.4} ± {:.4} kg", m.mass_kg, m.std_kg);
     }
     println!("wrote {}/measured.csv and {}/truth.json", args.out.display(), args.out.display());
     Ok(())

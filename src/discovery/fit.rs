@@ -25,6 +25,9 @@ pub struct Candidate {
     /// Probe values and the power change they caused per speed \[W\] (engine effects; empty otherwise).
     pub probes: Vec<Probe>,
     pub separating_measurement: String,
+    /// The effect multiplies the bed's mass by its value (`density_scale`), which a weighed charge tests.
+    #[serde(default)]
+    pub scales_bed_mass: bool,
 }
 
 /// Serializable [`EffectKind`].
@@ -70,6 +73,7 @@ impl Candidate {
             reference: p.reference,
             probes: Vec::new(),
             separating_measurement: separating.to_string(),
+            scales_bed_mass: false,
         }
     }
 
@@ -175,6 +179,17 @@ impl Candidate {
     }
 }
 
+/// The weighed charge against the simulated bed: one more data point, which only effects that change the
+/// bed's mass can move. A density deficit and rolling resistance change the power alike at every speed
+/// (step 4 finds their signatures collinear); the charge's mass tells them apart.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MassObservation {
+    pub measured_kg: f64,
+    pub std_kg: f64,
+    /// The simulated (baseline) bed \[kg\].
+    pub baseline_kg: f64,
+}
+
 /// The fitting problem: measured data, baseline prediction, candidates.
 #[derive(Clone, Debug)]
 pub struct Problem {
@@ -190,11 +205,41 @@ pub struct Problem {
     /// Baseline simulated shaft power \[W\].
     pub baseline_w: Vec<f64>,
     pub candidates: Vec<Candidate>,
+    /// The weighed charge, if measured.
+    pub mass: Option<MassObservation>,
 }
 
 impl Problem {
+    /// Number of speeds.
     pub fn n(&self) -> usize {
         self.measured_w.len()
+    }
+
+    /// Number of data points: the speeds, and the weighed charge if measured.
+    pub fn data_points(&self) -> usize {
+        self.n() + usize::from(self.mass.is_some())
+    }
+
+    /// The bed mass the set predicts \[kg\] (None without a weighed charge).
+    pub fn predict_mass_kg(&self, set: &[(usize, f64)]) -> Option<f64> {
+        let m = self.mass?;
+        Some(set.iter().filter(|&&(c, _)| self.candidates[c].scales_bed_mass).fold(m.baseline_kg, |acc, &(_, v)| acc * v))
+    }
+
+    /// z-score of the weighed charge against the set's bed (None without one).
+    pub fn mass_z(&self, set: &[(usize, f64)]) -> Option<f64> {
+        let m = self.mass?;
+        Some((m.measured_kg - self.predict_mass_kg(set)?) / m.std_kg)
+    }
+
+    /// The set's signature (σ-weighted change of every data point from the baseline's): the speeds, then
+    /// the weighed charge.
+    fn weighted_change(&self, set: &[(usize, f64)], power_w: &[f64]) -> Vec<f64> {
+        let mut d: Vec<f64> = (0..self.n()).map(|i| (power_w[i] - self.baseline_w[i]) / self.sigma_w[i]).collect();
+        if let (Some(m), Some(pred)) = (self.mass, self.predict_mass_kg(set)) {
+            d.push((pred - m.baseline_kg) / m.std_kg);
+        }
+        d
     }
 
     /// Predicted (shaft, reported) power at speed i with the given (candidate index, value) set.
@@ -245,15 +290,16 @@ impl Problem {
         self.meas_std_w[i].powi(2) + sim
     }
 
-    /// χ² of the set's prediction over the speeds in `mask`.
+    /// χ² of the set's prediction over the speeds in `mask`, plus the weighed charge's term when measured.
     pub fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
-        (0..self.n())
+        let speeds: f64 = (0..self.n())
             .filter(|&i| mask[i])
             .map(|i| {
                 let (shaft, pred) = self.predict_at(set, i);
                 (self.measured_w[i] - pred).powi(2) / self.variance(set, shaft, i)
             })
-            .sum()
+            .sum();
+        speeds + self.mass_z(set).map_or(0.0, |z| z * z)
     }
 
     /// z-score of the set's prediction at speed i.
@@ -360,6 +406,9 @@ pub struct ModelScore {
     #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub explained_fraction: f64,
     pub predicted_w: Vec<f64>,
+    /// The bed mass the model predicts, when the charge was weighed \[kg\].
+    #[serde(default)]
+    pub predicted_bed_mass_kg: Option<f64>,
 }
 
 fn curvature_std(f: impl Fn(f64) -> f64, v: f64, lo: f64, hi: f64) -> f64 {
@@ -385,6 +434,8 @@ fn fit_set(pb: &Problem, idx: &[usize], mask: &[bool]) -> Vec<(usize, f64)> {
 /// Fit and score the model made of candidates `idx` (empty: the baseline).
 pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
     let n = pb.n();
+    // the weighed charge is one more data point (never left out: it is not a speed)
+    let n_data = pb.data_points();
     let all = vec![true; n];
     let set = fit_set(pb, idx, &all);
     let pred = pb.predict(&set);
@@ -428,12 +479,13 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         label,
         effects,
         chi2,
-        dof: n.saturating_sub(k),
-        p_value: chi2_p_value(chi2, n.saturating_sub(k)),
-        aicc: aicc(chi2, k, n),
+        dof: n_data.saturating_sub(k),
+        p_value: chi2_p_value(chi2, n_data.saturating_sub(k)),
+        aicc: aicc(chi2, k, n_data),
         loso_rms_z: (z2 / n as f64).sqrt(),
         loso_mean_abs_rel_error: rel / n as f64,
         explained_fraction: if chi2_baseline > 0.0 { 1.0 - chi2 / chi2_baseline } else { 0.0 },
+        predicted_bed_mass_kg: pb.predict_mass_kg(&set),
         predicted_w: pred,
     }
 }
@@ -462,8 +514,8 @@ pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
         .iter()
         .enumerate()
         .map(|(c, cand)| {
-            let p = pb.predict(&[(c, cand.reference)]);
-            (0..pb.n()).map(|i| (p[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect()
+            let set = [(c, cand.reference)];
+            pb.weighted_change(&set, &pb.predict(&set))
         })
         .collect();
     let mut out = Vec::new();
@@ -527,7 +579,13 @@ pub const LOOK_ALIKE_COSINE: f64 = 0.97;
 /// Whether two fitted models change the prediction in nearly the same way (both consistent with the
 /// data, so the data cannot prefer one even if their AICc differ by more than the margin).
 fn look_alike(pb: &Problem, a: &ModelScore, b: &ModelScore) -> bool {
-    let d = |m: &ModelScore| -> Vec<f64> { (0..pb.n()).map(|i| (m.predicted_w[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect() };
+    let d = |m: &ModelScore| -> Vec<f64> {
+        let mut v: Vec<f64> = (0..pb.n()).map(|i| (m.predicted_w[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect();
+        if let (Some(obs), Some(pred)) = (pb.mass, m.predicted_bed_mass_kg) {
+            v.push((pred - obs.baseline_kg) / obs.std_kg);
+        }
+        v
+    };
     cosine(&d(a), &d(b)) > LOOK_ALIKE_COSINE
 }
 
@@ -583,9 +641,10 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
             kind: VerdictKind::NoDiscrepancy,
             models: vec![],
             reason: format!(
-                "baseline χ² = {:.2} for {} speeds, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise",
+                "baseline χ² = {:.2} for {} speeds{}, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise",
                 base.chi2,
                 pb.n(),
+                if pb.mass.is_some() { " and the weighed charge" } else { "" },
                 base.p_value
             ),
             advice: None,
@@ -608,6 +667,18 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
         };
     }
     let good = |m: &ModelScore| consistent(m) && interior(m) && m.loso_rms_z <= LOSO_MAX_RMS_Z;
+    // Parsimony: a pair ahead of a good single effect by less than the margin is not better supported
+    // than it (Burnham & Anderson); the single is the answer, and the likelihood-ratio test below still
+    // asks whether the pair beats it clearly.
+    let best = if best.effects.len() == 2 {
+        ranked
+            .iter()
+            .copied()
+            .find(|m| m.effects.len() == 1 && good(m) && m.aicc - best.aicc < AICC_MARGIN && m.aicc < base.aicc - AICC_MARGIN)
+            .unwrap_or(best)
+    } else {
+        best
+    };
     if !good(best) {
         let why = if !consistent(best) {
             format!("residual χ² = {:.2} (p = {:.3}) is not consistent with the noise", best.chi2, best.p_value)
@@ -713,4 +784,105 @@ pub fn select(pb: &Problem) -> (Vec<ModelScore>, Verdict) {
     }
     let v = decide(pb, &scores);
     (scores, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two engine effects with the same power signature (+30 % at every speed at θ = 1, linear in θ), the
+    /// second scaling the bed's mass like `density_scale` (θ_off = 1 there).
+    fn look_alikes(measured_w: Vec<f64>, mass: Option<MassObservation>) -> Problem {
+        let base = vec![10.0, 14.0, 22.0, 31.0, 38.0];
+        let probe = |values: [f64; 3], step: f64, off: f64| -> Vec<Probe> {
+            values
+                .iter()
+                .map(|&v| Probe {
+                    value: v,
+                    delta_w: base.iter().map(|b| 0.3 * b * (v - off) / step).collect(),
+                    delta_std_w: vec![0.0; 5],
+                    run_std_w: vec![0.0; 5],
+                })
+                .collect()
+        };
+        let shape = EffectParam { name: "mu", unit: "-", min: 0.0, max: 3.0, off: 0.0, reference: 1.0 };
+        let density = EffectParam { name: "factor", unit: "-", min: 1.0, max: 2.5, off: 1.0, reference: 1.75 };
+        let mut a = Candidate::new("shape", EffectKind::Engine, shape, "angle of repose");
+        a.probes = probe([1.0 / 3.0, 1.0, 3.0], 1.0, 0.0);
+        let mut b = Candidate::new("density", EffectKind::Engine, density, "weigh the charge");
+        b.scales_bed_mass = true;
+        b.probes = probe([1.25, 1.75, 2.5], 1.0, 1.0);
+        let sigma: Vec<f64> = measured_w.iter().map(|m| 0.03 * m + 0.05).collect();
+        Problem {
+            omega_rad_per_s: vec![3.0, 4.0, 6.0, 8.0, 10.0],
+            measured_w,
+            meas_std_w: sigma.clone(),
+            base_std_w: vec![0.0; 5],
+            sigma_w: sigma,
+            baseline_w: base,
+            candidates: vec![a, b],
+            mass,
+        }
+    }
+
+    #[test]
+    fn a_weighed_charge_separates_a_density_deficit_from_a_look_alike() {
+        // +30 % everywhere: shape at 1, or density at 2.0
+        let measured: Vec<f64> = [10.0, 14.0, 22.0, 31.0, 38.0].iter().map(|b| 1.3 * b).collect();
+        // power only: both fit, collinear → ambiguous
+        let pb = look_alikes(measured.clone(), None);
+        assert!(!collinearity(&pb)[0].separable);
+        let (_, v) = select(&pb);
+        assert_eq!(v.kind, VerdictKind::Ambiguous, "{v:?}");
+        // the charge weighs 2 × the simulated bed: density, at 2.0
+        let heavy = Some(MassObservation { measured_kg: 8.0, std_kg: 0.16, baseline_kg: 4.0 });
+        let pb = look_alikes(measured.clone(), heavy);
+        assert_eq!(pb.data_points(), 6);
+        assert!(collinearity(&pb)[0].separable, "the mass component separates them");
+        let (scores, v) = select(&pb);
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["density".to_string()]), "{v:?}");
+        let d = scores.iter().find(|m| m.label == "density").unwrap();
+        assert!((d.effects[0].value - 2.0).abs() < 0.01 && d.predicted_bed_mass_kg.is_some_and(|m| (m - 8.0).abs() < 0.05), "{d:?}");
+        assert_eq!(d.dof, 5, "six data points, one parameter");
+        // the charge weighs what the simulated bed does: shape
+        let same = Some(MassObservation { measured_kg: 4.0, std_kg: 0.08, baseline_kg: 4.0 });
+        let (_, v) = select(&look_alikes(measured, same));
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["shape".to_string()]), "{v:?}");
+    }
+
+    #[test]
+    fn a_pair_ahead_of_a_good_single_by_less_than_the_margin_is_not_the_answer() {
+        let measured: Vec<f64> = [10.0, 14.0, 22.0, 31.0, 38.0].iter().map(|b| 1.3 * b).collect();
+        let pb = look_alikes(measured, Some(MassObservation { measured_kg: 8.0, std_kg: 0.16, baseline_kg: 4.0 }));
+        let fitted = |name: &str, value: f64| FittedEffect { name: name.into(), param_name: "p".into(), value, std: 0.1, at_bound: false };
+        let model = |label: &str, effects: Vec<FittedEffect>, chi2: f64, aicc: f64| ModelScore {
+            label: label.into(),
+            dof: 6 - effects.len(),
+            p_value: chi2_p_value(chi2, 6 - effects.len()),
+            effects,
+            chi2,
+            aicc,
+            loso_rms_z: 1.0,
+            loso_mean_abs_rel_error: 0.05,
+            explained_fraction: 0.99,
+            predicted_w: pb.predict(&[(1, 2.0)]),
+            predicted_bed_mass_kg: Some(8.0),
+        };
+        // the 3-rev twin of density_scale = 2.0 with the charge weighed: the single fits (p = 0.27), the pair
+        // with a small second effect is 0.5 AICc ahead and lowers χ² by 5.5, less than the 1 % likelihood-ratio step
+        let scores = vec![
+            model("baseline", vec![], 671.2, 680.0),
+            model("density", vec![fitted("density", 2.02)], 6.42, 9.4),
+            model("density+shape", vec![fitted("density", 2.07), fitted("shape", 0.4)], 0.91, 8.9),
+            model("shape", vec![fitted("shape", 1.0)], 724.5, 727.5),
+        ];
+        let v = decide(&pb, &scores);
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["density".to_string()]), "{v:?}");
+        // ahead by the margin or more, the pair is the answer (partial, a pair is never a confident name)
+        let mut scores = scores;
+        scores[2].aicc = 7.0;
+        scores[2].chi2 = 0.0;
+        let v = decide(&pb, &scores);
+        assert_eq!(v.kind, VerdictKind::Partial, "{v:?}");
+    }
 }

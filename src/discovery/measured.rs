@@ -1,4 +1,7 @@
-//! Measured power per speed: from a scene's `experiment` block or a CSV `rev_per_s,power_w[,power_std_w]`.
+//! Measured power per speed: from a scene's `experiment` block or a CSV `rev_per_s,power_w[,power_std_w]`;
+//! optionally the weighed charge, as the experiment block's `bed_mass_kg` or a CSV row
+//! `bed_mass_kg,MASS[,STD]` (the one measurement that tells a density deficit from effects of the same
+//! power signature, see [`crate::discovery::fit::MassObservation`]).
 
 use std::path::Path;
 
@@ -15,6 +18,24 @@ pub struct MeasuredPoint {
     /// True when σ was not given and the default 3 % + 0.5 W was assumed.
     pub std_assumed: bool,
 }
+
+/// The weighed charge with its one-sigma uncertainty.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MeasuredMass {
+    pub mass_kg: f64,
+    pub std_kg: f64,
+    /// True when σ was not given and [`default_mass_std_kg`] was assumed.
+    pub std_assumed: bool,
+}
+
+/// σ assumed for a weighed charge that gives none: 2 % (the charge as loaded; moisture lost while mixing
+/// and grains left in the drum are not weighed).
+pub fn default_mass_std_kg(mass_kg: f64) -> f64 {
+    0.02 * mass_kg.abs()
+}
+
+/// The first column of the CSV row that carries the weighed charge.
+pub const MASS_ROW: &str = "bed_mass_kg";
 
 /// σ assumed when a measurement gives none: 3 % of the value plus 0.5 W.
 pub fn default_std_w(power_w: f64) -> f64 {
@@ -37,11 +58,20 @@ pub fn from_scene(scene: &Scene) -> Result<Vec<MeasuredPoint>, String> {
         .collect())
 }
 
-/// Parse a measurement CSV. A header line (`rev_per_s,...`) is optional; `#` starts a comment. Errors
-/// name the file, the line and the column.
-pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+/// The scene's weighed charge (`experiment.bed_mass_kg`), if it states one.
+pub fn mass_from_scene(scene: &Scene) -> Option<MeasuredMass> {
+    let e = scene.file.experiment.as_ref()?;
+    let m = e.bed_mass_kg?;
+    Some(MeasuredMass { mass_kg: m, std_kg: e.bed_mass_std_kg.unwrap_or_else(|| default_mass_std_kg(m)), std_assumed: e.bed_mass_std_kg.is_none() })
+}
+
+/// Parse a measurement CSV: the speeds, and the weighed charge if a `bed_mass_kg,MASS[,STD]` row gives it.
+/// A header line (`rev_per_s,...`) is optional; `#` starts a comment. Errors name the file, the line and
+/// the column.
+pub fn parse_csv_with_mass(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
     let at = |line: usize, msg: String| format!("{}:{line}: {msg}", path.display());
     let mut out: Vec<MeasuredPoint> = Vec::new();
+    let mut mass: Option<MeasuredMass> = None;
     for (k, raw) in text.lines().enumerate() {
         let line = k + 1;
         let l = raw.split('#').next().unwrap_or("").trim();
@@ -50,6 +80,25 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> 
         }
         let cols: Vec<&str> = l.split(',').map(str::trim).collect();
         if out.is_empty() && cols[0].eq_ignore_ascii_case("rev_per_s") {
+            continue;
+        }
+        if cols[0].eq_ignore_ascii_case(MASS_ROW) {
+            if mass.is_some() {
+                return Err(at(line, format!("a second {MASS_ROW} row (the charge is weighed once)")));
+            }
+            if !(2..=3).contains(&cols.len()) {
+                return Err(at(line, format!("expected {MASS_ROW},mass_kg[,std_kg], got {} columns", cols.len())));
+            }
+            let positive = |c: usize, name: &str| -> Result<f64, String> {
+                let v: f64 = cols[c].parse().map_err(|_| at(line, format!("{MASS_ROW} row, column {name}: {:?} is not a number", cols[c])))?;
+                if v.is_finite() && v > 0.0 { Ok(v) } else { Err(at(line, format!("{MASS_ROW} row, column {name}: must be finite and > 0, got {v}"))) }
+            };
+            let m = positive(1, "mass_kg")?;
+            mass = Some(if cols.len() == 3 && !cols[2].is_empty() {
+                MeasuredMass { mass_kg: m, std_kg: positive(2, "std_kg")?, std_assumed: false }
+            } else {
+                MeasuredMass { mass_kg: m, std_kg: default_mass_std_kg(m), std_assumed: true }
+            });
             continue;
         }
         if !(2..=3).contains(&cols.len()) {
@@ -83,20 +132,33 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> 
     if out.is_empty() {
         return Err(format!("{}: no measurements (expected lines rev_per_s,power_w[,power_std_w])", path.display()));
     }
-    Ok(out)
+    Ok((out, mass))
 }
 
-/// Read a measurement CSV file.
-pub fn read_csv(path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+/// The speeds of a measurement CSV (see [`parse_csv_with_mass`]).
+pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+    parse_csv_with_mass(text, path).map(|(points, _)| points)
+}
+
+/// Read a measurement CSV file: the speeds and the weighed charge, if it gives one.
+pub fn read_csv_with_mass(path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read measurements {}: {e}", path.display()))?;
-    parse_csv(&text, path)
+    parse_csv_with_mass(&text, path)
 }
 
-/// Write measurements as CSV (what `grist twin` produces).
-pub fn to_csv(points: &[MeasuredPoint]) -> String {
+/// Read the speeds of a measurement CSV file.
+pub fn read_csv(path: &Path) -> Result<Vec<MeasuredPoint>, String> {
+    read_csv_with_mass(path).map(|(points, _)| points)
+}
+
+/// Write measurements as CSV (what `grist twin` produces), the weighed charge last if given.
+pub fn to_csv(points: &[MeasuredPoint], mass: Option<&MeasuredMass>) -> String {
     let mut s = String::from("rev_per_s,power_w,power_std_w\n");
     for p in points {
         s += &format!("{},{},{}\n", p.rev_per_s, p.power_w, p.std_w);
+    }
+    if let Some(m) = mass {
+        s += &format!("{MASS_ROW},{},{}\n", m.mass_kg, m.std_kg);
     }
     s
 }
@@ -115,5 +177,24 @@ mod tests {
         assert!(e.contains("m.csv:2") && e.contains("increase"), "{e}");
         assert!(parse_csv("", Path::new("m.csv")).unwrap_err().contains("no measurements"));
         assert!(parse_csv("0.5,NaN\n", Path::new("m.csv")).unwrap_err().contains("finite"));
+    }
+
+    #[test]
+    fn csv_with_the_weighed_charge() {
+        let (p, m) = parse_csv_with_mass("rev_per_s,power_w\n0.5,10\nbed_mass_kg, 4.2, 0.05\n1.0,20\n", Path::new("m.csv")).unwrap();
+        assert_eq!(p.len(), 2);
+        assert_eq!(m, Some(MeasuredMass { mass_kg: 4.2, std_kg: 0.05, std_assumed: false }));
+        let (_, m) = parse_csv_with_mass("0.5,10\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap();
+        assert!(m.is_some_and(|m| m.std_assumed && (m.std_kg - 0.08).abs() < 1e-12));
+        assert_eq!(parse_csv_with_mass("0.5,10\n", Path::new("m.csv")).unwrap().1, None);
+        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,-1\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:2") && e.contains("mass_kg") && e.contains("> 0"), "{e}");
+        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,4\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:3") && e.contains("second"), "{e}");
+        // round trip (σ written out, so given on reading)
+        let p: Vec<MeasuredPoint> = p.into_iter().map(|x| MeasuredPoint { std_assumed: false, ..x }).collect();
+        let mass = MeasuredMass { mass_kg: 4.25, std_kg: 0.085, std_assumed: false };
+        let text = to_csv(&p, Some(&mass));
+        assert_eq!(parse_csv_with_mass(&text, Path::new("m.csv")).unwrap(), (p.clone(), Some(mass)));
     }
 }

@@ -23,8 +23,8 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use self::fit::{Candidate, Collinearity, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select};
-use self::measured::MeasuredPoint;
+use self::fit::{Candidate, Collinearity, MassObservation, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select};
+use self::measured::{MeasuredMass, MeasuredPoint};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
 use self::stats::{chi2_p_value, weighted_lsq};
 use crate::effects::{EffectKind, EffectRegistry};
@@ -151,6 +151,8 @@ pub struct Discovery {
 #[derive(Clone, Debug)]
 pub struct DiscoverOptions {
     pub measured: Vec<MeasuredPoint>,
+    /// The weighed charge, if measured (one more data point; see [`MassObservation`]).
+    pub measured_mass: Option<MeasuredMass>,
     pub measured_source: String,
     /// Candidate effect names (the library by default).
     pub effects: Vec<String>,
@@ -223,6 +225,17 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
     ));
     if o.measured.iter().any(|m| m.std_assumed) {
         findings.push("measurement σ not given: assumed 3 % + 0.5 W".to_string());
+    }
+    if let Some(m) = &o.measured_mass {
+        findings.push(format!(
+            "the charge was weighed: {:.3} ± {:.3} kg{}, {:.2} × the simulated bed ({:.1} σ off){}",
+            m.mass_kg,
+            m.std_kg,
+            if m.std_assumed { " (σ not given: assumed 2 %)" } else { "" },
+            m.mass_kg / bed.bed_mass_kg,
+            (m.mass_kg - bed.bed_mass_kg) / m.std_kg,
+            if ((m.mass_kg - bed.bed_mass_kg) / m.std_kg).abs() > 2.0 { " — the simulated charge does not match the weighed one" } else { "" }
+        ));
     }
     Audit {
         particles: bed.particle_count,
@@ -366,7 +379,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         .iter()
         .map(|name| {
             let e = library.get(name).expect("checked above");
-            Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement())
+            Candidate { scales_bed_mass: e.scales_bed_mass(), ..Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement()) }
         })
         .collect();
     // baseline, its replicate (realization noise), then the probes
@@ -477,7 +490,11 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         sigma_w: sigma.clone(),
         baseline_w: base.iter().map(|b| b.power_w).collect(),
         candidates: candidates.clone(),
+        mass: o.measured_mass.map(|m| MassObservation { measured_kg: m.mass_kg, std_kg: m.std_kg, baseline_kg: bed.bed_mass_kg }),
     };
+    if let Some(z) = pb.mass_z(&[]) {
+        say(p, &format!("   weighed charge: {:.3} kg against the simulated {:.3} kg, z = {z:+.1} (a data point of every fit below)", pb.mass.map_or(0.0, |m| m.measured_kg), bed.bed_mass_kg));
+    }
     say(p, "\n3-4. candidates and signatures (ΔP at the reference value, W; z = ΔP/σ)");
     for (ci, c) in candidates.iter().enumerate() {
         let pred = pb.predict(&[(ci, c.reference)]);
@@ -666,11 +683,15 @@ pub struct TwinOptions {
     pub jobs: JobOptions,
     pub threads: Option<usize>,
     pub out_dir: PathBuf,
+    /// Also weigh the charge: the simulated bed's mass times the hidden effects' mass factors, with σ =
+    /// 2 % and its own noise draw (after the speeds', so the powers do not depend on it).
+    pub weigh_charge: bool,
 }
 
 /// Synthetic measurements: the scene with hidden effects, plus seeded Gaussian noise. Returns the points
-/// written to `out_dir/measured.csv` (σ = noise_rel · P, floored at 0.05 W).
-pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunError> {
+/// written to `out_dir/measured.csv` (σ = noise_rel · P, floored at 0.05 W), and the weighed charge when
+/// asked for (written as the file's `bed_mass_kg` row).
+pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), RunError> {
     let library = EffectRegistry::default();
     let mut probe = with_effects(scene, &o.hide);
     probe.path = scene.path.clone();
@@ -680,7 +701,7 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
     if !(o.noise_rel.is_finite() && o.noise_rel >= 0.0) {
         return Err(RunError::Other(format!("--noise: must be >= 0, got {}", o.noise_rel)));
     }
-    ensure_bed(scene, &o.jobs, o.threads)?;
+    let (_, bed) = ensure_bed(scene, &o.jobs, o.threads)?;
     let engine: Vec<EffectSpec> =
         o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
     let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
@@ -696,8 +717,19 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
             MeasuredPoint { rev_per_s: x.rev_per_s, power_w: noisy, std_w: sd, std_assumed: false }
         })
         .collect();
+    // the real charge: the simulated bed times what the hidden effects do to its mass
+    let true_mass_kg = o
+        .hide
+        .iter()
+        .filter(|e| library.get(&e.name).is_some_and(|x| x.scales_bed_mass()))
+        .fold(bed.bed_mass_kg, |m, e| m * e.value);
+    let mass = o.weigh_charge.then(|| {
+        let sd = measured::default_mass_std_kg(true_mass_kg);
+        let noisy = true_mass_kg + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 };
+        MeasuredMass { mass_kg: noisy, std_kg: sd, std_assumed: false }
+    });
     std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
-    write_atomic(&o.out_dir.join("measured.csv"), measured::to_csv(&out).as_bytes()).map_err(RunError::Other)?;
+    write_atomic(&o.out_dir.join("measured.csv"), measured::to_csv(&out, mass.as_ref()).as_bytes()).map_err(RunError::Other)?;
     let truth = serde_json::json!({
         "scene": scene.file.name,
         "hidden": o.hide,
@@ -706,9 +738,11 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Vec<MeasuredPoint>, RunErr
         "spinup_revs": o.jobs.spinup_revs,
         "measure_revs": o.jobs.measure_revs,
         "noise_free_power_w": pts.iter().map(|x| crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm)).collect::<Vec<_>>(),
+        "bed_mass_kg": true_mass_kg,
+        "charge_weighed": o.weigh_charge,
     });
     write_atomic(&o.out_dir.join("truth.json"), serde_json::to_string_pretty(&truth).expect("json").as_bytes()).map_err(RunError::Other)?;
-    Ok(out)
+    Ok((out, mass))
 }
 
 #[cfg(test)]

@@ -76,6 +76,7 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Pro
         sigma_w,
         baseline_w: base,
         candidates,
+        mass: None,
     }
 }
 

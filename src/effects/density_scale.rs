@@ -78,4 +78,7 @@ impl Effect for DensityScaleEffect {
     fn separating_measurement(&self) -> &'static str {
         "the mass of the charge and its bulk density (weigh the bed; a density deficit shows directly)"
     }
+    fn scales_bed_mass(&self) -> bool {
+        true
+    }
 }

@@ -86,6 +86,10 @@ pub trait Effect: Send + Sync {
     }
     /// A measurement that would tell this effect apart from the others.
     fn separating_measurement(&self) -> &'static str;
+    /// Whether the effect multiplies the bed's mass by its value (what a weighed charge tests).
+    fn scales_bed_mass(&self) -> bool {
+        false
+    }
 }
 
 /// The effects a scene and the workflow can use, by name.

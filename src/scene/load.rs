@@ -276,6 +276,13 @@ impl Scene {
                     format!("must be within (0, 1], got {fr}")
                 });
             }
+            if let Some(m) = e.bed_mass_kg {
+                p.positive("experiment.bed_mass_kg", m);
+            }
+            if let Some(s) = e.bed_mass_std_kg {
+                p.positive("experiment.bed_mass_std_kg", s);
+                p.require(e.bed_mass_kg.is_some(), "experiment.bed_mass_std_kg", || "is given without experiment.bed_mass_kg".into());
+            }
             let speeds: Vec<f64> = e.points.iter().map(|x| x.rev_per_s).collect();
             check_speeds(&mut p, "experiment.points", &speeds);
             for (k, pt) in e.points.iter().enumerate() {

@@ -335,6 +335,12 @@ pub struct ExperimentSpec {
     /// The experiment's fill fraction of the drum volume, if stated (the audit compares the bed with it).
     #[serde(default)]
     pub fill_fraction: Option<f64>,
+    /// The weighed charge \[kg\], if stated (discover then fits the bed mass too).
+    #[serde(default)]
+    pub bed_mass_kg: Option<f64>,
+    /// Its one-sigma uncertainty \[kg\] (default 2 %).
+    #[serde(default)]
+    pub bed_mass_std_kg: Option<f64>,
     pub points: Vec<ExperimentPoint>,
 }
 

@@ -4,20 +4,22 @@
 # signature runs of `grist discover scenes/drum_15pct.ron` are already cached.
 # Usage: tests/reference/full_drum_twins.sh OUT_DIR [GRIST] [NAME ...]   (NAME: run only these experiments)
 # RUN_FLAGS="--spinup-revs 0.5 --measure-revs 3" passes run-length flags to both `twin` and `discover`
-# (the default is the scene's 0.5 + 1 rev).
+# (the default is the scene's 0.5 + 1 rev); TWIN_FLAGS passes flags to `twin` only (e.g. `--speeds`);
+# SCENE runs the set on another scene (default scenes/drum_15pct.ron).
 set -euo pipefail
 out=${1:?usage: full_drum_twins.sh OUT_DIR [GRIST]}
 grist=${2:-target/release/grist}
-scene=scenes/drum_15pct.ron
+scene=${SCENE:-scenes/drum_15pct.ron}
 mkdir -p "$out"
 only=("${@:3}")
 read -r -a run_flags <<< "${RUN_FLAGS:-}"
+read -r -a twin_flags <<< "${TWIN_FLAGS:-}"
 run() { # name, hide, extra discover flags...
   local name=$1 hide=$2; shift 2
   if [ ${#only[@]} -gt 0 ] && [[ ! " ${only[*]} " =~ " $name " ]]; then return; fi
   echo "== $name: hide '$hide' $*"
   local t0=$SECONDS
-  "$grist" twin "$scene" --hide "$hide" --noise 0.03 --seed 11 "${run_flags[@]}" --out "$out/$name/twin" > "$out/$name/twin.log" 2>&1
+  "$grist" twin "$scene" --hide "$hide" --noise 0.03 --seed 11 "${run_flags[@]}" "${twin_flags[@]}" --out "$out/$name/twin" > "$out/$name/twin.log" 2>&1
   "$grist" discover "$scene" --measured "$out/$name/twin/measured.csv" --out "$out/$name/discover" "${run_flags[@]}" "$@" > "$out/$name/discover.log" 2>&1
   grep -E "^verdict|mean \|rel. error\|: baseline" "$out/$name/discover.log"
   echo "   ($((SECONDS - t0)) s)"
