@@ -61,7 +61,9 @@ fn cache_dir() -> PathBuf {
 }
 
 fn jobs() -> JobOptions {
-    JobOptions { spinup_revs: 0.25, measure_revs: 1.0, cache_dir: Some(cache_dir()), parallel: 2 }
+    // 2 revolutions measured: with 1 the noise left restitution and capillary_cohesion ambiguous with each
+    // other (and drive_losses with capillary_cohesion); see the README's twin section
+    JobOptions { spinup_revs: 0.25, measure_revs: 2.0, cache_dir: Some(cache_dir()), parallel: 2 }
 }
 
 fn scene_path() -> PathBuf {
@@ -235,7 +237,7 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
             "--spinup-revs",
             "0.25",
             "--measure-revs",
-            "1",
+            "2",
             "--no-corrected-run",
             "--parallel",
             "2",
@@ -261,4 +263,5 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     assert!(d.audit.bed_mass_kg > 0.5 && d.audit.fill_fraction > 0.0);
     assert_eq!(d.models.len(), 1 + 6 + 15, "baseline, six singles, fifteen pairs");
     assert!(d.models.iter().all(|m| m.predicted_bed_mass_kg.is_some() && m.dof + m.effects.len() == 6), "five speeds and the charge");
+    assert_eq!(d.audit.weighed_charge.map(|m| m.mass_kg), Some(0.8));
 }

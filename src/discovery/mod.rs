@@ -64,6 +64,9 @@ pub struct Audit {
     /// effect can then fit within the noise, so the verdict says so and how long to run instead.
     #[serde(default)]
     pub noise_caution: Option<String>,
+    /// The weighed charge, when the measurements give it.
+    #[serde(default)]
+    pub weighed_charge: Option<MeasuredMass>,
     /// Human-readable findings.
     pub findings: Vec<String>,
 }
@@ -254,6 +257,7 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         replicate_rel_noise: 0.0,
         sim_to_meas_noise: Vec::new(),
         noise_caution: None,
+        weighed_charge: o.measured_mass,
         findings,
     }
 }
