@@ -34,7 +34,7 @@ fn library() -> Vec<String> {
 fn analytic_tier_confusion_matrix() {
     let lib = library();
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
-    let rows = confusion(100, 0.03, 7, &names, false);
+    let rows = confusion(100, 0.03, 7, &names, false, false);
     println!("{}", format_confusion(&rows));
     for r in &rows {
         let n = r.draws as f64;
@@ -54,6 +54,20 @@ fn analytic_tier_confusion_matrix() {
         let r = rows.iter().find(|r| r.truth == t).unwrap();
         assert!(r.count(Outcome::NamedRight) as f64 >= 0.8 * r.draws as f64, "{r:?}");
     }
+    // the same draws with the charge weighed (powers identical): density is named more often, never wrongly,
+    // and with density out of the library nothing is confidently named in its place
+    let weighed = confusion(100, 0.03, 7, &names, false, true);
+    println!("charge weighed:\n{}", format_confusion(&weighed));
+    let density = |rows: &[grist::discovery::surrogate::ConfusionRow]| rows.iter().find(|r| r.truth == "density_scale").unwrap().clone();
+    let (before, after) = (density(&rows), density(&weighed));
+    assert!(after.count(Outcome::NamedRight) >= before.count(Outcome::NamedRight), "{before:?} -> {after:?}");
+    assert!(after.count(Outcome::NamedRight) as f64 >= 0.9 * after.draws as f64, "{after:?}");
+    for r in &weighed {
+        assert!(r.count(Outcome::NamedWrong) as f64 <= 0.05 * r.draws as f64, "{r:?}");
+    }
+    let removed = confusion(100, 0.03, 7, &names, true, true);
+    println!("charge weighed, truth removed:\n{}", format_confusion(&removed));
+    assert_eq!(density(&removed).count(Outcome::NamedWrong), 0, "{:?}", density(&removed));
 }
 
 fn cache_dir() -> PathBuf {

@@ -258,6 +258,9 @@ pub struct SurrogateArgs {
     /// Negative control: take each hidden effect out of the library before fitting.
     #[arg(long)]
     pub remove_truth: bool,
+    /// Every draw also weighs the charge (the bed mass as one more data point).
+    #[arg(long)]
+    pub weigh_charge: bool,
     /// Write the matrix as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -467,7 +470,7 @@ fn surrogate(args: SurrogateArgs) -> Result<(), String> {
     }
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
     let t0 = std::time::Instant::now();
-    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth);
+    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth, args.weigh_charge);
     print!("{}", crate::discovery::surrogate::format_confusion(&rows));
     println!(
         "{} draws per truth, noise {} %, library {}{}: {:.1} s",

@@ -14,18 +14,25 @@
 //! collisional term (grows as ω³), liquid bridges a torque that fades with speed, drive losses a term in
 //! T² (relative gap fading with speed). Rolling resistance and wall friction have the same shape here by
 //! construction: the matrix must show them as ambiguous, never as a confident wrong name.
+//!
+//! With `weigh`, every draw also weighs the charge: the drum's simulated bed ([`BED_MASS_KG`]) times the
+//! density factor, with σ 2 % and its own noise draw after the powers' (so the power draws are the same).
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fit::{Candidate, Probe, Problem, VerdictKind, select};
+use super::fit::{Candidate, MassObservation, Probe, Problem, VerdictKind, select};
+use super::measured::default_mass_std_kg;
 use crate::effects::EffectRegistry;
 
 const A_NM: f64 = 2.436;
 const B_WS3: f64 = 0.02566;
 const OMEGA_C: f64 = 4.0;
+
+/// The simulated drum bed \[kg\] (3713 grains), the surrogate's baseline charge.
+pub const BED_MASS_KG: f64 = 4.105;
 
 /// The paper's five measured speeds \[rev/s\].
 pub const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
@@ -50,8 +57,9 @@ pub fn power_w(omega: f64, set: &[(&str, f64)]) -> f64 {
     p + c * t * t
 }
 
-/// The surrogate's problem: the library's candidates with analytic "probe runs".
-pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Problem {
+/// The surrogate's problem: the library's candidates with analytic "probe runs", and the weighed charge if
+/// given.
+pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str], mass: Option<MassObservation>) -> Problem {
     let reg = EffectRegistry::default();
     let omega: Vec<f64> = SPEEDS.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
     let base: Vec<f64> = omega.iter().map(|&w| power_w(w, &[])).collect();
@@ -60,6 +68,7 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Pro
         .map(|name| {
             let e = reg.get(name).expect("library effect");
             let mut c = Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement());
+            c.scales_bed_mass = e.scales_bed_mass();
             for v in c.probe_values() {
                 let delta: Vec<f64> = omega.iter().zip(&base).map(|(&w, b)| power_w(w, &[(e.name(), v)]) - b).collect();
                 c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()], run_std_w: vec![0.0; SPEEDS.len()] });
@@ -76,7 +85,7 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str]) -> Pro
         sigma_w,
         baseline_w: base,
         candidates,
-        mass: None,
+        mass,
     }
 }
 
@@ -129,8 +138,8 @@ pub const TRUTHS: [(&str, f64); 7] = [
 
 /// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`;
 /// with `remove_truth`, each truth's own effect is taken out of the library (the negative control: any
-/// `named` verdict is then a confident wrong name).
-pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool) -> Vec<ConfusionRow> {
+/// `named` verdict is then a confident wrong name); with `weigh`, each draw also weighs the charge.
+pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool, weigh: bool) -> Vec<ConfusionRow> {
     let reg = EffectRegistry::default();
     TRUTHS
         .iter()
@@ -147,7 +156,12 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                     let sigma: Vec<f64> = clean.iter().map(|p| noise_rel * p + 0.05).collect();
                     let meas: Vec<f64> = clean.iter().zip(&sigma).map(|(p, s)| p + s * n01.sample(&mut rng)).collect();
                     let lib: Vec<&str> = library.iter().copied().filter(|n| !(remove_truth && *n == truth)).collect();
-                    let pb = problem(meas, sigma, &lib);
+                    let mass = weigh.then(|| {
+                        let true_kg = BED_MASS_KG * if truth == "density_scale" { value } else { 1.0 };
+                        let sd = default_mass_std_kg(true_kg);
+                        MassObservation { measured_kg: true_kg + sd * n01.sample(&mut rng), std_kg: sd, baseline_kg: BED_MASS_KG }
+                    });
+                    let pb = problem(meas, sigma, &lib, mass);
                     let (models, v) = select(&pb);
                     let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
                     let first = v.models.first().map(|s| s.as_str()).unwrap_or("");
