@@ -1,12 +1,13 @@
 //! The discrepancy workflow, proven on synthetic data with known hidden effects.
 //!
 //! 1. The fast analytic tier: hundreds of noise draws through steps 2–5, confusion matrix asserted.
-//! 2. Twin experiments on the small test scene `scenes/drum_twin.ron` (DEM, in CI): every effect hidden
-//!    alone must be named (or ambiguous with an effect flagged as not separable from it), its value within
-//!    25 % of |θ − θ_off|, and the mean |relative error| at least halved by the
-//!    corrected run (new seed); negative controls: nothing hidden, the hidden effect removed from the
-//!    library, two effects hidden at once. All experiments share one cache of beds and runs, so the
-//!    baseline and probe runs are simulated once.
+//! 2. Twin experiments on the small test scene `scenes/drum_twin.ron` (DEM, in CI, 2 rev measured, the
+//!    charge weighed): every effect hidden alone must be named, or come first in an ambiguous verdict (or be
+//!    the second of a pair flagged as not separable), density_scale named outright; its value within 25 % of
+//!    |θ − θ_off|, and the mean |relative error| at least halved by the corrected run (new seed); negative
+//!    controls: nothing hidden, the hidden effect removed from the library, two effects hidden at once; and
+//!    density_scale on power alone (ambiguous with its look-alike, with the advice to weigh the bed). All
+//!    experiments share one cache of beds and runs, so the baseline and probe runs are simulated once.
 
 use std::path::PathBuf;
 use std::process::Command;
