@@ -34,6 +34,9 @@ pub fn default_mass_std_kg(mass_kg: f64) -> f64 {
     0.02 * mass_kg.abs()
 }
 
+/// The lightest charge accepted \[kg\]: 1 mg (below it the assumed σ could round to 0).
+pub const MIN_MASS_KG: f64 = 1e-6;
+
 /// The first column of the CSV row that carries the weighed charge.
 pub const MASS_ROW: &str = "bed_mass_kg";
 
@@ -94,6 +97,9 @@ pub fn parse_csv_with_mass(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint
                 if v.is_finite() && v > 0.0 { Ok(v) } else { Err(at(line, format!("{MASS_ROW} row, column {name}: must be finite and > 0, got {v}"))) }
             };
             let m = positive(1, "mass_kg")?;
+            if m < MIN_MASS_KG {
+                return Err(at(line, format!("{MASS_ROW} row, column mass_kg: must be at least {MIN_MASS_KG} kg, got {m}")));
+            }
             mass = Some(if cols.len() == 3 && !cols[2].is_empty() {
                 MeasuredMass { mass_kg: m, std_kg: positive(2, "std_kg")?, std_assumed: false }
             } else {
@@ -189,6 +195,8 @@ mod tests {
         assert_eq!(parse_csv_with_mass("0.5,10\n", Path::new("m.csv")).unwrap().1, None);
         let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,-1\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("m.csv:2") && e.contains("mass_kg") && e.contains("> 0"), "{e}");
+        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,5e-324\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("at least"), "{e}");
         let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,4\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("m.csv:3") && e.contains("second"), "{e}");
         // round trip (σ written out, so given on reading)

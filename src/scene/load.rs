@@ -277,7 +277,8 @@ impl Scene {
                 });
             }
             if let Some(m) = e.bed_mass_kg {
-                p.positive("experiment.bed_mass_kg", m);
+                let min = crate::discovery::measured::MIN_MASS_KG;
+                p.require(m.is_finite() && m >= min, "experiment.bed_mass_kg", || format!("must be a finite number ≥ {min} kg, got {m}"));
             }
             if let Some(s) = e.bed_mass_std_kg {
                 p.positive("experiment.bed_mass_std_kg", s);
