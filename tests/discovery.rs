@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use grist::discovery::fit::VerdictKind;
-use grist::discovery::measured::read_csv_with_mass;
+use grist::discovery::measured::read_csv;
 use grist::discovery::runs::JobOptions;
 use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
 use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
@@ -109,7 +109,7 @@ fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_co
         },
     )
     .unwrap();
-    assert_eq!(read_csv_with_mass(&dir.join("measured.csv")).unwrap(), (measured.clone(), measured_mass), "measured.csv round-trips");
+    assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), (measured.clone(), measured_mass), "measured.csv round-trips");
     assert_eq!(measured_mass.is_some(), weigh);
     let effects = effects.map(|e| e.iter().map(|s| s.to_string()).collect()).unwrap_or_else(library);
     discover(

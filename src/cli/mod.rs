@@ -389,7 +389,7 @@ fn discover(args: DiscoverArgs) -> Result<(), RunError> {
     let effects = library_subset(&args.effects)?;
     let (measured, measured_mass, source) = match &args.measured {
         Some(p) => {
-            let (points, mass) = crate::discovery::measured::read_csv_with_mass(p).map_err(RunError::Other)?;
+            let (points, mass) = crate::discovery::measured::read_csv(p).map_err(RunError::Other)?;
             (points, mass, p.display().to_string())
         }
         None => (

@@ -232,11 +232,11 @@ impl Problem {
         Some((m.measured_kg - self.predict_mass_kg(set)?) / m.std_kg)
     }
 
-    /// The set's signature (σ-weighted change of every data point from the baseline's): the speeds, then
-    /// the weighed charge.
-    fn weighted_change(&self, set: &[(usize, f64)], power_w: &[f64]) -> Vec<f64> {
+    /// A prediction's σ-weighted change of every data point from the baseline's: the speeds' powers, then
+    /// the bed mass when the charge was weighed (a signature in step 4, a correction's shape in the verdict).
+    fn weighted_change(&self, power_w: &[f64], mass_kg: Option<f64>) -> Vec<f64> {
         let mut d: Vec<f64> = (0..self.n()).map(|i| (power_w[i] - self.baseline_w[i]) / self.sigma_w[i]).collect();
-        if let (Some(m), Some(pred)) = (self.mass, self.predict_mass_kg(set)) {
+        if let (Some(m), Some(pred)) = (self.mass, mass_kg) {
             d.push((pred - m.baseline_kg) / m.std_kg);
         }
         d
@@ -515,7 +515,7 @@ pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
         .enumerate()
         .map(|(c, cand)| {
             let set = [(c, cand.reference)];
-            pb.weighted_change(&set, &pb.predict(&set))
+            pb.weighted_change(&pb.predict(&set), pb.predict_mass_kg(&set))
         })
         .collect();
     let mut out = Vec::new();
@@ -579,13 +579,7 @@ pub const LOOK_ALIKE_COSINE: f64 = 0.97;
 /// Whether two fitted models change the prediction in nearly the same way (both consistent with the
 /// data, so the data cannot prefer one even if their AICc differ by more than the margin).
 fn look_alike(pb: &Problem, a: &ModelScore, b: &ModelScore) -> bool {
-    let d = |m: &ModelScore| -> Vec<f64> {
-        let mut v: Vec<f64> = (0..pb.n()).map(|i| (m.predicted_w[i] - pb.baseline_w[i]) / pb.sigma_w[i]).collect();
-        if let (Some(obs), Some(pred)) = (pb.mass, m.predicted_bed_mass_kg) {
-            v.push((pred - obs.baseline_kg) / obs.std_kg);
-        }
-        v
-    };
+    let d = |m: &ModelScore| pb.weighted_change(&m.predicted_w, m.predicted_bed_mass_kg);
     cosine(&d(a), &d(b)) > LOOK_ALIKE_COSINE
 }
 

@@ -71,7 +71,7 @@ pub fn mass_from_scene(scene: &Scene) -> Option<MeasuredMass> {
 /// Parse a measurement CSV: the speeds, and the weighed charge if a `bed_mass_kg,MASS[,STD]` row gives it.
 /// A header line (`rev_per_s,...`) is optional; `#` starts a comment. Errors name the file, the line and
 /// the column.
-pub fn parse_csv_with_mass(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
+pub fn parse_csv(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
     let at = |line: usize, msg: String| format!("{}:{line}: {msg}", path.display());
     let mut out: Vec<MeasuredPoint> = Vec::new();
     let mut mass: Option<MeasuredMass> = None;
@@ -141,20 +141,10 @@ pub fn parse_csv_with_mass(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint
     Ok((out, mass))
 }
 
-/// The speeds of a measurement CSV (see [`parse_csv_with_mass`]).
-pub fn parse_csv(text: &str, path: &Path) -> Result<Vec<MeasuredPoint>, String> {
-    parse_csv_with_mass(text, path).map(|(points, _)| points)
-}
-
 /// Read a measurement CSV file: the speeds and the weighed charge, if it gives one.
-pub fn read_csv_with_mass(path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
+pub fn read_csv(path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read measurements {}: {e}", path.display()))?;
-    parse_csv_with_mass(&text, path)
-}
-
-/// Read the speeds of a measurement CSV file.
-pub fn read_csv(path: &Path) -> Result<Vec<MeasuredPoint>, String> {
-    read_csv_with_mass(path).map(|(points, _)| points)
+    parse_csv(&text, path)
 }
 
 /// Write measurements as CSV (what `grist twin` produces), the weighed charge last if given.
@@ -175,7 +165,7 @@ mod tests {
 
     #[test]
     fn csv_with_and_without_sigma() {
-        let p = parse_csv("rev_per_s,power_w,power_std_w\n0.5, 10, 1\n1.0,20\n", Path::new("m.csv")).unwrap();
+        let (p, _) = parse_csv("rev_per_s,power_w,power_std_w\n0.5, 10, 1\n1.0,20\n", Path::new("m.csv")).unwrap();
         assert_eq!(p.len(), 2);
         assert!(!p[0].std_assumed && p[0].std_w == 1.0);
         assert!(p[1].std_assumed && (p[1].std_w - 1.1).abs() < 1e-12);
@@ -187,22 +177,22 @@ mod tests {
 
     #[test]
     fn csv_with_the_weighed_charge() {
-        let (p, m) = parse_csv_with_mass("rev_per_s,power_w\n0.5,10\nbed_mass_kg, 4.2, 0.05\n1.0,20\n", Path::new("m.csv")).unwrap();
+        let (p, m) = parse_csv("rev_per_s,power_w\n0.5,10\nbed_mass_kg, 4.2, 0.05\n1.0,20\n", Path::new("m.csv")).unwrap();
         assert_eq!(p.len(), 2);
         assert_eq!(m, Some(MeasuredMass { mass_kg: 4.2, std_kg: 0.05, std_assumed: false }));
-        let (_, m) = parse_csv_with_mass("0.5,10\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap();
+        let (_, m) = parse_csv("0.5,10\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap();
         assert!(m.is_some_and(|m| m.std_assumed && (m.std_kg - 0.08).abs() < 1e-12));
-        assert_eq!(parse_csv_with_mass("0.5,10\n", Path::new("m.csv")).unwrap().1, None);
-        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,-1\n", Path::new("m.csv")).unwrap_err();
+        assert_eq!(parse_csv("0.5,10\n", Path::new("m.csv")).unwrap().1, None);
+        let e = parse_csv("0.5,10\nbed_mass_kg,-1\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("m.csv:2") && e.contains("mass_kg") && e.contains("> 0"), "{e}");
-        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,5e-324\n", Path::new("m.csv")).unwrap_err();
+        let e = parse_csv("0.5,10\nbed_mass_kg,5e-324\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("at least"), "{e}");
-        let e = parse_csv_with_mass("0.5,10\nbed_mass_kg,4\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap_err();
+        let e = parse_csv("0.5,10\nbed_mass_kg,4\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("m.csv:3") && e.contains("second"), "{e}");
         // round trip (σ written out, so given on reading)
         let p: Vec<MeasuredPoint> = p.into_iter().map(|x| MeasuredPoint { std_assumed: false, ..x }).collect();
         let mass = MeasuredMass { mass_kg: 4.25, std_kg: 0.085, std_assumed: false };
         let text = to_csv(&p, Some(&mass));
-        assert_eq!(parse_csv_with_mass(&text, Path::new("m.csv")).unwrap(), (p.clone(), Some(mass)));
+        assert_eq!(parse_csv(&text, Path::new("m.csv")).unwrap(), (p.clone(), Some(mass)));
     }
 }

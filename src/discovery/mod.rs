@@ -230,14 +230,14 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         findings.push("measurement σ not given: assumed 3 % + 0.5 W".to_string());
     }
     if let Some(m) = &o.measured_mass {
+        let z = (m.mass_kg - bed.bed_mass_kg) / m.std_kg;
         findings.push(format!(
-            "the charge was weighed: {:.3} ± {:.3} kg{}, {:.2} × the simulated bed ({:.1} σ off){}",
+            "the charge was weighed: {:.3} ± {:.3} kg{}, {:.2} × the simulated bed ({z:.1} σ off){}",
             m.mass_kg,
             m.std_kg,
             if m.std_assumed { " (σ not given: assumed 2 %)" } else { "" },
             m.mass_kg / bed.bed_mass_kg,
-            (m.mass_kg - bed.bed_mass_kg) / m.std_kg,
-            if ((m.mass_kg - bed.bed_mass_kg) / m.std_kg).abs() > 2.0 { " — the simulated charge does not match the weighed one" } else { "" }
+            if z.abs() > 2.0 { " — the simulated charge does not match the weighed one" } else { "" }
         ));
     }
     Audit {
@@ -496,8 +496,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         candidates: candidates.clone(),
         mass: o.measured_mass.map(|m| MassObservation { measured_kg: m.mass_kg, std_kg: m.std_kg, baseline_kg: bed.bed_mass_kg }),
     };
-    if let Some(z) = pb.mass_z(&[]) {
-        say(p, &format!("   weighed charge: {:.3} kg against the simulated {:.3} kg, z = {z:+.1} (a data point of every fit below)", pb.mass.map_or(0.0, |m| m.measured_kg), bed.bed_mass_kg));
+    if let (Some(m), Some(z)) = (pb.mass, pb.mass_z(&[])) {
+        say(p, &format!("   weighed charge: {:.3} kg against the simulated {:.3} kg, z = {z:+.1} (a data point of every fit below)", m.measured_kg, m.baseline_kg));
     }
     say(p, "\n3-4. candidates and signatures (ΔP at the reference value, W; z = ΔP/σ)");
     for (ci, c) in candidates.iter().enumerate() {

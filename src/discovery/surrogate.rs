@@ -157,7 +157,8 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                     let meas: Vec<f64> = clean.iter().zip(&sigma).map(|(p, s)| p + s * n01.sample(&mut rng)).collect();
                     let lib: Vec<&str> = library.iter().copied().filter(|n| !(remove_truth && *n == truth)).collect();
                     let mass = weigh.then(|| {
-                        let true_kg = BED_MASS_KG * if truth == "density_scale" { value } else { 1.0 };
+                        let scales = reg.get(truth).is_some_and(|e| e.scales_bed_mass());
+                        let true_kg = BED_MASS_KG * if scales { value } else { 1.0 };
                         let sd = default_mass_std_kg(true_kg);
                         MassObservation { measured_kg: true_kg + sd * n01.sample(&mut rng), std_kg: sd, baseline_kg: BED_MASS_KG }
                     });

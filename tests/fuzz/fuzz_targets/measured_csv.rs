@@ -6,7 +6,7 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    if let Ok((points, mass)) = grist::discovery::measured::parse_csv_with_mass(text, std::path::Path::new("fuzz.csv")) {
+    if let Ok((points, mass)) = grist::discovery::measured::parse_csv(text, std::path::Path::new("fuzz.csv")) {
         for p in points {
             assert!(p.rev_per_s.is_finite() && p.rev_per_s > 0.0 && p.std_w > 0.0 && p.power_w.is_finite());
         }
