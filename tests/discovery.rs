@@ -15,7 +15,7 @@ use std::process::Command;
 use grist::discovery::fit::VerdictKind;
 use grist::discovery::measured::read_csv;
 use grist::discovery::runs::JobOptions;
-use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
+use grist::discovery::surrogate::{Extra, Outcome, confusion, format_confusion};
 use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
 use grist::effects::EffectRegistry;
 use grist::scene::load_scene;
@@ -35,7 +35,7 @@ fn library() -> Vec<String> {
 fn analytic_tier_confusion_matrix() {
     let lib = library();
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
-    let rows = confusion(100, 0.03, 7, &names, false, false);
+    let rows = confusion(100, 0.03, 7, &names, false, Extra::default());
     println!("{}", format_confusion(&rows));
     for r in &rows {
         let n = r.draws as f64;
@@ -57,7 +57,8 @@ fn analytic_tier_confusion_matrix() {
     }
     // the same draws with the charge weighed (powers identical): density is named more often, never wrongly,
     // and with density out of the library nothing is confidently named in its place
-    let weighed = confusion(100, 0.03, 7, &names, false, true);
+    let charge = Extra { weigh_charge: true, ..Extra::default() };
+    let weighed = confusion(100, 0.03, 7, &names, false, charge);
     println!("charge weighed:\n{}", format_confusion(&weighed));
     let density = |rows: &[grist::discovery::surrogate::ConfusionRow]| rows.iter().find(|r| r.truth == "density_scale").unwrap().clone();
     let (before, after) = (density(&rows), density(&weighed));
@@ -66,9 +67,22 @@ fn analytic_tier_confusion_matrix() {
     for r in &weighed {
         assert!(r.count(Outcome::NamedWrong) as f64 <= 0.05 * r.draws as f64, "{r:?}");
     }
-    let removed = confusion(100, 0.03, 7, &names, true, true);
+    let removed = confusion(100, 0.03, 7, &names, true, charge);
     println!("charge weighed, truth removed:\n{}", format_confusion(&removed));
     assert_eq!(density(&removed).count(Outcome::NamedWrong), 0, "{:?}", density(&removed));
+    // every separating measurement the surrogate can make (the charge; dried grains and shaft power at every
+    // speed): each effect named in most draws, never a wrong name, and none with its own effect removed
+    let everything = Extra { weigh_charge: true, dry_grains: true, shaft_torque: true };
+    let all = confusion(50, 0.03, 7, &names, false, everything);
+    println!("charge, dried grains and shaft power measured:\n{}", format_confusion(&all));
+    for r in all.iter().filter(|r| r.truth != "none") {
+        assert!(r.count(Outcome::NamedRight) as f64 >= 0.8 * r.draws as f64, "{r:?}");
+        assert!(r.value_within_25pct >= 0.9, "{r:?}");
+    }
+    assert!(all.iter().all(|r| r.count(Outcome::NamedWrong) == 0), "{all:?}");
+    let removed = confusion(50, 0.03, 7, &names, true, everything);
+    println!("all measured, truth removed:\n{}", format_confusion(&removed));
+    assert!(removed.iter().all(|r| r.count(Outcome::NamedWrong) == 0), "{removed:?}");
 }
 
 fn cache_dir() -> PathBuf {
@@ -89,13 +103,26 @@ fn out_dir(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery").join(name)
 }
 
-/// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`; `weigh`: the
-/// synthetic measurements include the weighed charge.
-fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool, weigh: bool) -> Discovery {
+/// What the synthetic measurements hold beside the power per speed.
+#[derive(Clone, Copy)]
+struct Measure {
+    charge: bool,
+    dry: bool,
+    shaft: bool,
+}
+const POWER_ONLY: Measure = Measure { charge: false, dry: false, shaft: false };
+const WITH_CHARGE: Measure = Measure { charge: true, dry: false, shaft: false };
+/// The charge, and at every speed the power with the grains dried and at the shaft: each separating
+/// measurement the library's entries advise that a twin can make.
+const EVERYTHING: Measure = Measure { charge: true, dry: true, shaft: true };
+
+/// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`; `measure`: what
+/// the synthetic measurements include.
+fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool, measure: Measure) -> Discovery {
     let scene = load_scene(&scene_path()).unwrap();
     let dir = out_dir(name);
     let hide: Vec<EffectSpec> = hide.iter().map(|(n, v)| EffectSpec { name: n.to_string(), value: *v }).collect();
-    let (measured, measured_mass) = twin(
+    let measured = twin(
         &scene,
         &TwinOptions {
             hide,
@@ -105,18 +132,21 @@ fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_co
             jobs: jobs(),
             threads: Some(2),
             out_dir: dir.clone(),
-            weigh_charge: weigh,
+            weigh_charge: measure.charge,
+            dry_grains: measure.dry,
+            shaft_torque: measure.shaft,
         },
     )
     .unwrap();
-    assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), (measured.clone(), measured_mass), "measured.csv round-trips");
-    assert_eq!(measured_mass.is_some(), weigh);
+    assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), measured, "measured.csv round-trips");
+    assert_eq!(measured.mass.is_some(), measure.charge);
+    let conditions = usize::from(measure.dry) + usize::from(measure.shaft);
+    assert_eq!(measured.conditions.len(), conditions * SPEEDS.len());
     let effects = effects.map(|e| e.iter().map(|s| s.to_string()).collect()).unwrap_or_else(library);
     discover(
         &scene,
         &DiscoverOptions {
             measured,
-            measured_mass,
             measured_source: format!("twin {name}"),
             effects,
             jobs: jobs(),
@@ -148,7 +178,7 @@ fn twin_experiments_on_the_test_scene() {
         ("wall_friction", 0.15),
         ("drive_losses", 8.0),
     ] {
-        let d = experiment(effect, &[(effect, value)], None, true, true);
+        let d = experiment(effect, &[(effect, value)], None, true, EVERYTHING);
         let got = fitted(&d, effect);
         let after = d.mean_abs_rel_error_corrected.unwrap_or(f64::NAN);
         summary.push(format!(
@@ -159,24 +189,8 @@ fn twin_experiments_on_the_test_scene() {
             100.0 * after
         ));
         println!("{}", summary.last().unwrap());
-        // named; or ambiguous between the hidden effect and one whose signature step 4 flagged as not
-        // separable from it with these five speeds (the workflow then names both and the measurement that
-        // separates them) — never a confident wrong name
-        let not_separable =
-            |a: &str, b: &str| d.collinearity.iter().any(|c| !c.separable && ((c.a == a && c.b == b) || (c.a == b && c.b == a)));
-        let ok = match d.verdict.kind {
-            VerdictKind::Named => d.verdict.models == vec![effect.to_string()],
-            VerdictKind::Ambiguous => {
-                let m = &d.verdict.models;
-                m.iter().any(|x| x == effect) && (m[0] == effect || not_separable(&m[0], &m[1]))
-            }
-            _ => false,
-        };
-        assert!(ok, "{effect}: {:?}", d.verdict);
-        // with the charge weighed, the density deficit has no look-alike: it must be named alone
-        if effect == "density_scale" {
-            assert_eq!(d.verdict.kind, VerdictKind::Named, "{:?}", d.verdict);
-        }
+        // with every separating measurement, named: the hidden effect alone
+        assert_eq!((&d.verdict.kind, &d.verdict.models), (&VerdictKind::Named, &vec![effect.to_string()]), "{effect}: {:?}", d.verdict);
         // within 25 % of the effect's size |θ − θ_off| (the same as 25 % of θ for effects that are off at 0)
         let off = EffectRegistry::default().get(effect).unwrap().param().off;
         assert!((got - value).abs() <= 0.25 * (value - off).abs(), "{effect}: fitted {got}, hidden {value}");
@@ -193,7 +207,7 @@ fn twin_experiments_on_the_test_scene() {
         assert_eq!(corrected.file.effects[0].name, d.verdict.models[0]);
     }
     // negative control 1: nothing hidden
-    let d = experiment("nothing", &[], None, false, true);
+    let d = experiment("nothing", &[], None, false, EVERYTHING);
     summary.push(format!(
         "nothing hidden: {:?} {:?} (baseline χ² {:.2}, p {:.3})",
         d.verdict.kind, d.verdict.models, d.residuals.chi2, d.residuals.p_value
@@ -203,12 +217,12 @@ fn twin_experiments_on_the_test_scene() {
     // negative control 2: the hidden effect is not in the library
     let without: Vec<String> = library().into_iter().filter(|n| n != "density_scale").collect();
     let without: Vec<&str> = without.iter().map(|s| s.as_str()).collect();
-    let d = experiment("density_scale_removed", &[("density_scale", 2.0)], Some(&without), true, true);
+    let d = experiment("density_scale_removed", &[("density_scale", 2.0)], Some(&without), true, EVERYTHING);
     summary.push(format!("density_scale hidden, not in the library: {:?} {:?}", d.verdict.kind, d.verdict.models));
     println!("{}", summary.last().unwrap());
     assert_ne!(d.verdict.kind, VerdictKind::Named, "a confident wrong name: {:?}", d.verdict);
     // negative control 3: two effects at once
-    let d = experiment("two", &[("density_scale", 2.2), ("drive_losses", 15.0)], None, true, true);
+    let d = experiment("two", &[("density_scale", 2.2), ("drive_losses", 15.0)], None, true, EVERYTHING);
     summary.push(format!("density_scale=2.2 + drive_losses=15: {:?} {:?}", d.verdict.kind, d.verdict.models));
     println!("{}", summary.last().unwrap());
     let names_both = d.verdict.models.first().is_some_and(|m| m.contains("density_scale") && m.contains("drive_losses"));
@@ -218,7 +232,7 @@ fn twin_experiments_on_the_test_scene() {
     assert!(names_both || dominant, "{:?}", d.verdict);
     // power only (the charge not weighed): the density deficit and rolling resistance have collinear
     // signatures, so the verdict may name both; it must say so and say how to separate them
-    let d = experiment("density_scale_power_only", &[("density_scale", 2.0)], None, true, false);
+    let d = experiment("density_scale_power_only", &[("density_scale", 2.0)], None, true, POWER_ONLY);
     summary.push(format!("density_scale=2.0, power only: {:?} {:?}", d.verdict.kind, d.verdict.models));
     println!("{}", summary.last().unwrap());
     assert!(d.verdict.models.iter().any(|m| m == "density_scale"), "{:?}", d.verdict);
@@ -228,6 +242,21 @@ fn twin_experiments_on_the_test_scene() {
             assert!(d.verdict.advice.as_deref().is_some_and(|a| a.contains("weigh the bed")), "{:?}", d.verdict);
         }
         _ => panic!("density_scale, power only: {:?}", d.verdict),
+    }
+    // power and the charge only (the same twin runs, no corrected run): liquid bridges and drive losses may
+    // be ambiguous with a look-alike; then the advice must name the measurement that separates them, the one
+    // that made them `named` above
+    for (effect, value) in [("capillary_cohesion", 60.0), ("drive_losses", 8.0)] {
+        let d = experiment(&format!("{effect}_power_and_charge"), &[(effect, value)], None, false, WITH_CHARGE);
+        summary.push(format!("{effect}={value}, power and charge only: {:?} {:?}", d.verdict.kind, d.verdict.models));
+        println!("{}", summary.last().unwrap());
+        assert!(d.verdict.models.iter().any(|m| m == effect), "{:?}", d.verdict);
+        let separating = EffectRegistry::default().get(effect).unwrap().separating_measurement();
+        match d.verdict.kind {
+            VerdictKind::Named => {}
+            VerdictKind::Ambiguous => assert!(d.verdict.advice.as_deref().is_some_and(|a| a.contains(separating)), "{:?}", d.verdict),
+            _ => panic!("{effect}, power and charge: {:?}", d.verdict),
+        }
     }
     println!("\nsummary:\n{}", summary.join("\n"));
 }

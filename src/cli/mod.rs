@@ -237,6 +237,14 @@ pub struct TwinArgs {
     /// factors, σ 2 %), which `discover` fits as one more data point.
     #[arg(long)]
     pub weigh_charge: bool,
+    /// Also measure the power with the grains dried at every speed (`dry_power_w` rows): the hidden effects
+    /// that vanish when dry (liquid bridges) left out.
+    #[arg(long)]
+    pub dry_grains: bool,
+    /// Also measure the shaft power at every speed (`shaft_power_w` rows, a torque transducer): the hidden
+    /// observation effects (drive losses) left out.
+    #[arg(long)]
+    pub shaft_torque: bool,
     #[command(flatten)]
     pub run: WorkflowRunArgs,
 }
@@ -261,6 +269,12 @@ pub struct SurrogateArgs {
     /// Every draw also weighs the charge (the bed mass as one more data point).
     #[arg(long)]
     pub weigh_charge: bool,
+    /// Every draw also measures the power with the grains dried, at every speed.
+    #[arg(long)]
+    pub dry_grains: bool,
+    /// Every draw also measures the shaft power, at every speed.
+    #[arg(long)]
+    pub shaft_torque: bool,
     /// Write the matrix as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -387,20 +401,19 @@ fn discover(args: DiscoverArgs) -> Result<(), RunError> {
     let scene = load_scene(&args.scene)?;
     let jobs = job_options(&scene, &args.run)?;
     let effects = library_subset(&args.effects)?;
-    let (measured, measured_mass, source) = match &args.measured {
-        Some(p) => {
-            let (points, mass) = crate::discovery::measured::read_csv(p).map_err(RunError::Other)?;
-            (points, mass, p.display().to_string())
-        }
+    let (measured, source) = match &args.measured {
+        Some(p) => (crate::discovery::measured::read_csv(p).map_err(RunError::Other)?, p.display().to_string()),
         None => (
-            crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?,
-            crate::discovery::measured::mass_from_scene(&scene),
+            crate::discovery::measured::Measurements {
+                points: crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?,
+                mass: crate::discovery::measured::mass_from_scene(&scene),
+                conditions: Vec::new(),
+            },
             format!("{} experiment block", args.scene.display()),
         ),
     };
     let opts = crate::discovery::DiscoverOptions {
         measured,
-        measured_mass,
         measured_source: source,
         effects,
         jobs,
@@ -450,14 +463,19 @@ fn twin(args: TwinArgs) -> Result<(), RunError> {
         threads: args.run.threads,
         out_dir: args.out.clone(),
         weigh_charge: args.weigh_charge,
+        dry_grains: args.dry_grains,
+        shaft_torque: args.shaft_torque,
     };
-    let (pts, mass) = crate::discovery::twin(&scene, &opts)?;
+    let m = crate::discovery::twin(&scene, &opts)?;
     println!("rev/s | synthetic power W | σ W");
-    for p in &pts {
+    for p in &m.points {
         println!("{:5.2} | {:8.3} | {:.3}", p.rev_per_s, p.power_w, p.std_w);
     }
-    if let Some(m) = mass {
+    if let Some(m) = m.mass {
         println!("weighed charge: {:.4} ± {:.4} kg", m.mass_kg, m.std_kg);
+    }
+    for c in &m.conditions {
+        println!("{} at {:.2} rev/s: {:8.3} ± {:.3} W", c.condition.describe(), c.rev_per_s, c.power_w, c.std_w);
     }
     println!("wrote {}/measured.csv and {}/truth.json", args.out.display(), args.out.display());
     Ok(())
@@ -470,7 +488,12 @@ fn surrogate(args: SurrogateArgs) -> Result<(), String> {
     }
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
     let t0 = std::time::Instant::now();
-    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth, args.weigh_charge);
+    let extra = crate::discovery::surrogate::Extra {
+        weigh_charge: args.weigh_charge,
+        dry_grains: args.dry_grains,
+        shaft_torque: args.shaft_torque,
+    };
+    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth, extra);
     print!("{}", crate::discovery::surrogate::format_confusion(&rows));
     println!(
         "{} draws per truth, noise {} %, library {}{}: {:.1} s",

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::measured::Condition;
 use super::stats::{aicc, chi2_p_value, cosine, golden_min};
 use crate::effects::{EffectKind, EffectParam};
 
@@ -28,6 +29,9 @@ pub struct Candidate {
     /// The effect multiplies the bed's mass by its value (`density_scale`), which a weighed charge tests.
     #[serde(default)]
     pub scales_bed_mass: bool,
+    /// The effect is gone when the grains are dried (liquid bridges), which a dried-bed power tests.
+    #[serde(default)]
+    pub vanishes_when_dry: bool,
 }
 
 /// Serializable [`EffectKind`].
@@ -74,6 +78,7 @@ impl Candidate {
             probes: Vec::new(),
             separating_measurement: separating.to_string(),
             scales_bed_mass: false,
+            vanishes_when_dry: false,
         }
     }
 
@@ -177,6 +182,15 @@ impl Candidate {
         let w = self.max - self.min;
         theta <= self.min + 0.01 * w || theta >= self.max - 0.01 * w
     }
+
+    /// Whether the effect acts on a measurement under `condition` (None: the moist bed's electrical power).
+    fn acts_under(&self, condition: Option<Condition>) -> bool {
+        match condition {
+            None => true,
+            Some(Condition::Dry) => !self.vanishes_when_dry,
+            Some(Condition::Shaft) => self.kind == EffectKindTag::Engine,
+        }
+    }
 }
 
 /// The weighed charge against the simulated bed: one more data point, which only effects that change the
@@ -188,6 +202,19 @@ pub struct MassObservation {
     pub std_kg: f64,
     /// The simulated (baseline) bed \[kg\].
     pub baseline_kg: f64,
+}
+
+/// Power measured under another condition at speed `speed` (an index of the measured speeds): one more data
+/// point, predicted from the same baseline run and signatures with the effects the condition switches off
+/// left out ([`Candidate::acts_under`]). Its residual shares the baseline run's noise with the speed's
+/// power residual; the χ² treats the two as independent (an approximation: it counts that shared noise
+/// twice when both residuals point the same way).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ConditionObservation {
+    pub condition: Condition,
+    pub speed: usize,
+    pub measured_w: f64,
+    pub meas_std_w: f64,
 }
 
 /// The fitting problem: measured data, baseline prediction, candidates.
@@ -207,6 +234,8 @@ pub struct Problem {
     pub candidates: Vec<Candidate>,
     /// The weighed charge, if measured.
     pub mass: Option<MassObservation>,
+    /// Power measured under other conditions (dried grains, shaft torque).
+    pub conditions: Vec<ConditionObservation>,
 }
 
 impl Problem {
@@ -215,9 +244,9 @@ impl Problem {
         self.measured_w.len()
     }
 
-    /// Number of data points: the speeds, and the weighed charge if measured.
+    /// Number of data points: the speeds, the weighed charge if measured, the other conditions' powers.
     pub fn data_points(&self) -> usize {
-        self.n() + usize::from(self.mass.is_some())
+        self.n() + usize::from(self.mass.is_some()) + self.conditions.len()
     }
 
     /// The bed mass the set predicts \[kg\] (None without a weighed charge).
@@ -232,34 +261,56 @@ impl Problem {
         Some((m.measured_kg - self.predict_mass_kg(set)?) / m.std_kg)
     }
 
-    /// A prediction's σ-weighted change of every data point from the baseline's: the speeds' powers, then
-    /// the bed mass when the charge was weighed (a signature in step 4, a correction's shape in the verdict).
-    fn weighted_change(&self, power_w: &[f64], mass_kg: Option<f64>) -> Vec<f64> {
+    /// A prediction's σ-weighted change of every data point from the baseline's: the speeds' powers, the
+    /// bed mass when the charge was weighed, the other conditions' powers (a signature in step 4, a
+    /// correction's shape in the verdict).
+    fn weighted_change(&self, power_w: &[f64], mass_kg: Option<f64>, condition_w: &[f64]) -> Vec<f64> {
         let mut d: Vec<f64> = (0..self.n()).map(|i| (power_w[i] - self.baseline_w[i]) / self.sigma_w[i]).collect();
         if let (Some(m), Some(pred)) = (self.mass, mass_kg) {
             d.push((pred - m.baseline_kg) / m.std_kg);
         }
+        for (o, pred) in self.conditions.iter().zip(condition_w) {
+            d.push((pred - self.baseline_w[o.speed]) / self.condition_sigma_w(o));
+        }
         d
+    }
+
+    /// Baseline σ of a condition's power: its measurement and the baseline run's noise in quadrature.
+    fn condition_sigma_w(&self, o: &ConditionObservation) -> f64 {
+        (o.meas_std_w.powi(2) + self.base_std_w[o.speed].powi(2)).sqrt()
     }
 
     /// Predicted (shaft, reported) power at speed i with the given (candidate index, value) set.
     #[inline]
     pub fn predict_at(&self, set: &[(usize, f64)], i: usize) -> (f64, f64) {
+        self.predict_under(set, i, None)
+    }
+
+    /// Predicted (shaft, reported) power at speed i under `condition` (None: the moist bed's electrical
+    /// power), with only the effects that act under it.
+    #[inline]
+    fn predict_under(&self, set: &[(usize, f64)], i: usize, condition: Option<Condition>) -> (f64, f64) {
         let mut p = self.baseline_w[i];
         for &(c, v) in set {
-            if self.candidates[c].kind == EffectKindTag::Engine {
-                p += self.candidates[c].delta_w(i, v);
+            let cand = &self.candidates[c];
+            if cand.kind == EffectKindTag::Engine && cand.acts_under(condition) {
+                p += cand.delta_w(i, v);
             }
         }
         let shaft = p;
         for &(c, v) in set {
             let cand = &self.candidates[c];
-            if cand.kind == EffectKindTag::Observation {
+            if cand.kind == EffectKindTag::Observation && cand.acts_under(condition) {
                 let torque = p / self.omega_rad_per_s[i];
                 p = observe(&cand.name, v, p, torque.abs());
             }
         }
         (shaft, p)
+    }
+
+    /// The set's predicted power under each of the other conditions, in [`Problem::conditions`] order.
+    pub fn predict_conditions(&self, set: &[(usize, f64)]) -> Vec<f64> {
+        self.conditions.iter().map(|o| self.predict_under(set, o.speed, Some(o.condition)).1).collect()
     }
 
     /// Predicted reported power per speed with the given (candidate index, value) set.
@@ -272,29 +323,49 @@ impl Problem {
     /// Linear in σ, not in σ², so the variance does not dip between probes (which would pull fits onto
     /// the probe values); observation effects scale the simulation part by dP_rep/dP.
     pub fn variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize) -> f64 {
+        self.meas_std_w[i].powi(2) + self.sim_variance(set, pred_shaft_w, i, None)
+    }
+
+    /// The simulation's part of [`Problem::variance`] at speed i under `condition`.
+    fn sim_variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize, condition: Option<Condition>) -> f64 {
         let sb = self.base_std_w[i];
         let mut sim = sb * sb;
         for &(c, th) in set {
-            if self.candidates[c].kind == EffectKindTag::Engine {
-                let s = self.candidates[c].probe_noise(i, th);
+            let cand = &self.candidates[c];
+            if cand.kind == EffectKindTag::Engine && cand.acts_under(condition) {
+                let s = cand.probe_noise(i, th);
                 sim += s * s;
             }
         }
         for &(c, th) in set {
-            if self.candidates[c].kind == EffectKindTag::Observation {
+            let cand = &self.candidates[c];
+            if cand.kind == EffectKindTag::Observation && cand.acts_under(condition) {
                 // P_rep = P + c (P/ω)²: dP_rep/dP = 1 + 2 c P/ω²
                 let w = self.omega_rad_per_s[i];
                 sim *= (1.0 + 2.0 * th * pred_shaft_w / (w * w)).powi(2);
             }
         }
-        self.meas_std_w[i].powi(2) + sim
+        sim
     }
 
-    /// χ² of the set's prediction over the speeds in `mask`, plus the weighed charge's term when measured.
+    /// z-score of the set's prediction of the k-th other-condition power (its marginal σ).
+    pub fn condition_z(&self, set: &[(usize, f64)], k: usize) -> f64 {
+        let o = &self.conditions[k];
+        let (shaft, pred) = self.predict_under(set, o.speed, Some(o.condition));
+        (o.measured_w - pred) / (o.meas_std_w.powi(2) + self.sim_variance(set, shaft, o.speed, Some(o.condition))).sqrt()
+    }
+
+    /// χ² of the set's prediction over the speeds in `mask`, plus the weighed charge's term when measured
+    /// and every other-condition power (neither is left out with its speed: they are not the speed's power).
     pub fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
         let speeds: f64 = (0..self.n())
-            .filter(|&i| mask[i])
             .map(|i| {
+                if self.conditions.iter().any(|o| o.speed == i) {
+                    return self.block_chi2(set, i, mask[i]);
+                }
+                if !mask[i] {
+                    return 0.0;
+                }
                 let (shaft, pred) = self.predict_at(set, i);
                 (self.measured_w[i] - pred).powi(2) / self.variance(set, shaft, i)
             })
@@ -302,11 +373,83 @@ impl Problem {
         speeds + self.mass_z(set).map_or(0.0, |z| z * z)
     }
 
+    /// χ² of the data points at speed i — its power (when `with_power`) and its other-condition powers —
+    /// with their covariance: each measurement's own σ², and the simulation noise they share (the baseline
+    /// run's, and the probe runs' of every engine effect acting on both points, scaled by each point's
+    /// observation factor). Counted as independent, one run's deviation would weigh once per point.
+    fn block_chi2(&self, set: &[(usize, f64)], i: usize, with_power: bool) -> f64 {
+        const MAX: usize = 1 + Condition::ALL.len();
+        // per point: condition (None: the power), residual, measurement σ, observation factor
+        let mut pts: [(Option<Condition>, f64, f64, f64); MAX] = [(None, 0.0, 0.0, 1.0); MAX];
+        let mut m = 0;
+        let mut push = |condition: Option<Condition>, measured_w: f64, std_w: f64| {
+            let (shaft, pred) = self.predict_under(set, i, condition);
+            let w = self.omega_rad_per_s[i];
+            let g = set
+                .iter()
+                .filter(|&&(c, _)| self.candidates[c].kind == EffectKindTag::Observation && self.candidates[c].acts_under(condition))
+                .fold(1.0, |g, &(_, th)| g * (1.0 + 2.0 * th * shaft / (w * w)));
+            pts[m] = (condition, measured_w - pred, std_w, g);
+            m += 1;
+        };
+        if with_power {
+            push(None, self.measured_w[i], self.meas_std_w[i]);
+        }
+        for o in self.conditions.iter().filter(|o| o.speed == i) {
+            push(Some(o.condition), o.measured_w, o.meas_std_w);
+        }
+        let mut cov = [[0.0; MAX]; MAX];
+        for a in 0..m {
+            for b in 0..=a {
+                let (ca, cb) = (pts[a].0, pts[b].0);
+                let mut shared = self.base_std_w[i].powi(2);
+                for &(c, th) in set {
+                    let cand = &self.candidates[c];
+                    if cand.kind == EffectKindTag::Engine && cand.acts_under(ca) && cand.acts_under(cb) {
+                        shared += cand.probe_noise(i, th).powi(2);
+                    }
+                }
+                cov[a][b] = pts[a].3 * pts[b].3 * shared + if a == b { pts[a].2.powi(2) } else { 0.0 };
+                cov[b][a] = cov[a][b];
+            }
+        }
+        let mut r = [0.0; MAX];
+        for (k, p) in pts[..m].iter().enumerate() {
+            r[k] = p.1;
+        }
+        quadratic_form_inverse(&cov, &r, m)
+    }
+
     /// z-score of the set's prediction at speed i.
     pub fn z(&self, set: &[(usize, f64)], i: usize) -> f64 {
         let (shaft, pred) = self.predict_at(set, i);
         (self.measured_w[i] - pred) / self.variance(set, shaft, i).sqrt()
     }
+}
+
+/// rᵀ C⁻¹ r for the symmetric positive definite m × m block of C (m ≤ N) by Cholesky; +∞ when it is not
+/// positive definite (a zero σ).
+fn quadratic_form_inverse<const N: usize>(c: &[[f64; N]; N], r: &[f64; N], m: usize) -> f64 {
+    let mut l = [[0.0; N]; N];
+    for a in 0..m {
+        for b in 0..=a {
+            let s = c[a][b] - (0..b).map(|k| l[a][k] * l[b][k]).sum::<f64>();
+            if a == b {
+                if s <= 0.0 {
+                    return f64::INFINITY;
+                }
+                l[a][a] = s.sqrt();
+            } else {
+                l[a][b] = s / l[b][b];
+            }
+        }
+    }
+    // forward substitution L y = r; rᵀ C⁻¹ r = |y|²
+    let mut y = [0.0; N];
+    for a in 0..m {
+        y[a] = (r[a] - (0..a).map(|k| l[a][k] * y[k]).sum::<f64>()) / l[a][a];
+    }
+    y[..m].iter().map(|v| v * v).sum()
 }
 
 /// Observation effects by name (the library's formulas, so the fit needs no registry).
@@ -409,6 +552,9 @@ pub struct ModelScore {
     /// The bed mass the model predicts, when the charge was weighed \[kg\].
     #[serde(default)]
     pub predicted_bed_mass_kg: Option<f64>,
+    /// The power it predicts under each other measured condition, in the problem's order \[W\].
+    #[serde(default)]
+    pub predicted_condition_w: Vec<f64>,
 }
 
 fn curvature_std(f: impl Fn(f64) -> f64, v: f64, lo: f64, hi: f64) -> f64 {
@@ -486,6 +632,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         loso_mean_abs_rel_error: rel / n as f64,
         explained_fraction: if chi2_baseline > 0.0 { 1.0 - chi2 / chi2_baseline } else { 0.0 },
         predicted_bed_mass_kg: pb.predict_mass_kg(&set),
+        predicted_condition_w: pb.predict_conditions(&set),
         predicted_w: pred,
     }
 }
@@ -515,7 +662,7 @@ pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
         .enumerate()
         .map(|(c, cand)| {
             let set = [(c, cand.reference)];
-            pb.weighted_change(&pb.predict(&set), pb.predict_mass_kg(&set))
+            pb.weighted_change(&pb.predict(&set), pb.predict_mass_kg(&set), &pb.predict_conditions(&set))
         })
         .collect();
     let mut out = Vec::new();
@@ -579,7 +726,7 @@ pub const LOOK_ALIKE_COSINE: f64 = 0.97;
 /// Whether two fitted models change the prediction in nearly the same way (both consistent with the
 /// data, so the data cannot prefer one even if their AICc differ by more than the margin).
 fn look_alike(pb: &Problem, a: &ModelScore, b: &ModelScore) -> bool {
-    let d = |m: &ModelScore| pb.weighted_change(&m.predicted_w, m.predicted_bed_mass_kg);
+    let d = |m: &ModelScore| pb.weighted_change(&m.predicted_w, m.predicted_bed_mass_kg, &m.predicted_condition_w);
     cosine(&d(a), &d(b)) > LOOK_ALIKE_COSINE
 }
 
@@ -635,10 +782,15 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
             kind: VerdictKind::NoDiscrepancy,
             models: vec![],
             reason: format!(
-                "baseline χ² = {:.2} for {} speeds{}, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise",
+                "baseline χ² = {:.2} for {} speeds{}{}, p = {:.3} ≥ {P_CONSISTENT}: the gap is consistent with the noise",
                 base.chi2,
                 pb.n(),
                 if pb.mass.is_some() { " and the weighed charge" } else { "" },
+                if pb.conditions.is_empty() {
+                    String::new()
+                } else {
+                    format!(" and {} powers under other conditions", pb.conditions.len())
+                },
                 base.p_value
             ),
             advice: None,
@@ -816,6 +968,7 @@ mod tests {
             baseline_w: base,
             candidates: vec![a, b],
             mass,
+            conditions: Vec::new(),
         }
     }
 
@@ -861,6 +1014,7 @@ mod tests {
             explained_fraction: 0.99,
             predicted_w: pb.predict(&[(1, 2.0)]),
             predicted_bed_mass_kg: Some(8.0),
+            predicted_condition_w: Vec::new(),
         };
         // the 3-rev twin of density_scale = 2.0 with the charge weighed: the single fits (p = 0.27), the pair
         // with a small second effect is 0.5 AICc ahead and lowers χ² by 5.5, less than the 1 % likelihood-ratio step
@@ -878,5 +1032,75 @@ mod tests {
         scores[2].chi2 = 0.0;
         let v = decide(&pb, &scores);
         assert_eq!(v.kind, VerdictKind::Partial, "{v:?}");
+    }
+
+    /// Two effects with the same power signature, one of them liquid bridges (gone when the grains are
+    /// dried), and an observation effect: the dried-bed power and the shaft power tell each from the others.
+    #[test]
+    fn dried_grains_and_shaft_power_separate_look_alikes() {
+        let measured: Vec<f64> = [10.0, 14.0, 22.0, 31.0, 38.0].iter().map(|b| 1.3 * b).collect();
+        let mut pb = look_alikes(measured, None);
+        pb.candidates[1].vanishes_when_dry = true;
+        pb.candidates[1].scales_bed_mass = false;
+        let dry = |measured_w: f64| ConditionObservation {
+            condition: Condition::Dry,
+            speed: 1,
+            measured_w,
+            meas_std_w: 0.03 * measured_w + 0.05,
+        };
+        // dried, the bed draws the wet bed's power: not the liquid bridges (candidate 1)
+        pb.conditions = vec![dry(1.3 * 14.0)];
+        assert_eq!(pb.data_points(), 6);
+        assert!(collinearity(&pb)[0].separable, "the dried-bed component separates them");
+        let (_, v) = select(&pb);
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["shape".to_string()]), "{v:?}");
+        // dried, the bed draws the baseline's power: the liquid bridges
+        pb.conditions = vec![dry(14.0)];
+        let (scores, v) = select(&pb);
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["density".to_string()]), "{v:?}");
+        let m = scores.iter().find(|m| m.label == "density").unwrap();
+        assert!((m.predicted_condition_w[0] - 14.0).abs() < 1e-9, "dried, the bridges add nothing: {m:?}");
+        // the shaft power leaves observation effects out and keeps engine effects
+        let mut obs = Candidate::new(
+            "losses",
+            EffectKind::Observation,
+            EffectParam { name: "c", unit: "-", min: 0.0, max: 20.0, off: 0.0, reference: 4.0 },
+            "torque",
+        );
+        obs.name = "drive_losses".into(); // the library's formula (P + c T²)
+        pb.candidates.push(obs);
+        pb.conditions = vec![ConditionObservation { condition: Condition::Shaft, speed: 2, measured_w: 22.0, meas_std_w: 0.7 }];
+        let set = [(0, 1.0), (2, 5.0)];
+        let (shaft, reported) = pb.predict_at(&set, 2);
+        assert!(reported > shaft, "the losses add to the electrical power");
+        assert_eq!(pb.predict_conditions(&set), vec![shaft], "the shaft power has the engine effect, not the losses");
+        assert_eq!(pb.predict_conditions(&[(2, 5.0)]), vec![22.0]);
+    }
+
+    /// The block χ² solves with the covariance: [[2, 1], [1, 2]] and r = (1, 1) give 2/3; a point alone, r²/C.
+    #[test]
+    fn quadratic_form_inverse_solves_small_blocks() {
+        let c = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 0.0]];
+        assert!((quadratic_form_inverse(&c, &[1.0, 1.0, 0.0], 2) - 2.0 / 3.0).abs() < 1e-15);
+        assert!((quadratic_form_inverse(&c, &[3.0, 0.0, 0.0], 1) - 4.5).abs() < 1e-14);
+        assert_eq!(quadratic_form_inverse(&c, &[1.0, 1.0, 1.0], 3), f64::INFINITY, "a zero σ is not positive definite");
+    }
+
+    /// A power and a dried-bed power that deviate alike because the baseline run deviated (its noise shared
+    /// by both predictions) weigh about once, not twice.
+    #[test]
+    fn shared_simulation_noise_is_counted_once() {
+        let measured: Vec<f64> = vec![10.0, 14.0, 22.0, 31.0, 38.0];
+        let mut pb = look_alikes(measured.clone(), None);
+        pb.meas_std_w = vec![0.01; 5];
+        pb.base_std_w = vec![1.0; 5];
+        pb.measured_w[1] += 1.0; // 1 σ of the baseline run at speed 1
+        let alone = pb.chi2_of(&[], &[true; 5]);
+        pb.conditions = vec![ConditionObservation { condition: Condition::Dry, speed: 1, measured_w: 15.0, meas_std_w: 0.01 }];
+        let both = pb.chi2_of(&[], &[true; 5]);
+        assert!((alone - 1.0).abs() < 1e-3 && (both - 1.0).abs() < 1e-3, "alone {alone}, with the dried bed {both}");
+        // independent deviations (the dried bed off the other way) do add up
+        pb.conditions[0].measured_w = 13.0;
+        assert!(pb.chi2_of(&[], &[true; 5]) > 1e3, "opposite deviations cannot both be the run's");
     }
 }

@@ -1,7 +1,10 @@
 //! Measured power per speed: from a scene's `experiment` block or a CSV `rev_per_s,power_w[,power_std_w]`;
 //! optionally the weighed charge, as the experiment block's `bed_mass_kg` or a CSV row
 //! `bed_mass_kg,MASS[,STD]` (the one measurement that tells a density deficit from effects of the same
-//! power signature, see [`crate::discovery::fit::MassObservation`]).
+//! power signature, see [`crate::discovery::fit::MassObservation`]); optionally the power under another
+//! [`Condition`] at some of the measured speeds, as CSV rows `dry_power_w,REV,POWER[,STD]` (the same bed
+//! with the grains dried) and `shaft_power_w,REV,POWER[,STD]` (the shaft torque times ω, from a torque
+//! transducer): the measurements the workflow advises when two effects look alike in power alone.
 
 use std::path::Path;
 
@@ -26,6 +29,58 @@ pub struct MeasuredMass {
     pub std_kg: f64,
     /// True when σ was not given and [`default_mass_std_kg`] was assumed.
     pub std_assumed: bool,
+}
+
+/// A measurement condition beside the moist bed's electrical power: what it switches off.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Condition {
+    /// The same charge with the grains dried: liquid bridges vanish (effects whose library entry
+    /// `vanishes_when_dry`), everything else stays — an idealisation: in the grist model drying leaves the
+    /// calibrated CohFrictMat bond (the baseline) as it is.
+    Dry,
+    /// The shaft power itself (torque transducer × ω): no observation effect (drive losses) enters it.
+    Shaft,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 2] = [Condition::Dry, Condition::Shaft];
+
+    /// The first column of its CSV rows.
+    pub fn row(self) -> &'static str {
+        match self {
+            Condition::Dry => "dry_power_w",
+            Condition::Shaft => "shaft_power_w",
+        }
+    }
+
+    /// What it measures, for reports.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Condition::Dry => "power with the grains dried",
+            Condition::Shaft => "shaft power (torque transducer)",
+        }
+    }
+}
+
+/// Power measured under a [`Condition`] at one of the measured speeds.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ConditionPoint {
+    pub condition: Condition,
+    pub rev_per_s: f64,
+    pub power_w: f64,
+    pub std_w: f64,
+    /// True when σ was not given and the default 3 % + 0.5 W was assumed.
+    pub std_assumed: bool,
+}
+
+/// Everything a measurement file (or scene) gives: the power per speed, the weighed charge, and the power
+/// under other conditions.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Measurements {
+    pub points: Vec<MeasuredPoint>,
+    pub mass: Option<MeasuredMass>,
+    pub conditions: Vec<ConditionPoint>,
 }
 
 /// σ assumed for a weighed charge that gives none: 2 % (the charge as loaded; moisture lost while mixing
@@ -65,16 +120,23 @@ pub fn from_scene(scene: &Scene) -> Result<Vec<MeasuredPoint>, String> {
 pub fn mass_from_scene(scene: &Scene) -> Option<MeasuredMass> {
     let e = scene.file.experiment.as_ref()?;
     let m = e.bed_mass_kg?;
-    Some(MeasuredMass { mass_kg: m, std_kg: e.bed_mass_std_kg.unwrap_or_else(|| default_mass_std_kg(m)), std_assumed: e.bed_mass_std_kg.is_none() })
+    Some(MeasuredMass {
+        mass_kg: m,
+        std_kg: e.bed_mass_std_kg.unwrap_or_else(|| default_mass_std_kg(m)),
+        std_assumed: e.bed_mass_std_kg.is_none(),
+    })
 }
 
-/// Parse a measurement CSV: the speeds, and the weighed charge if a `bed_mass_kg,MASS[,STD]` row gives it.
-/// A header line (`rev_per_s,...`) is optional; `#` starts a comment. Errors name the file, the line and
-/// the column.
-pub fn parse_csv(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
+/// Parse a measurement CSV: the speeds, the weighed charge if a `bed_mass_kg,MASS[,STD]` row gives it, and
+/// the power under other conditions (`dry_power_w,REV,POWER[,STD]`, `shaft_power_w,REV,POWER[,STD]`; REV
+/// must be one of the measured speeds, each condition once per speed). A header line (`rev_per_s,...`) is
+/// optional; `#` starts a comment. Errors name the file, the line and the column.
+pub fn parse_csv(text: &str, path: &Path) -> Result<Measurements, String> {
     let at = |line: usize, msg: String| format!("{}:{line}: {msg}", path.display());
     let mut out: Vec<MeasuredPoint> = Vec::new();
     let mut mass: Option<MeasuredMass> = None;
+    // with their line numbers: the speeds are checked once every power row is read
+    let mut conditions: Vec<(usize, ConditionPoint)> = Vec::new();
     for (k, raw) in text.lines().enumerate() {
         let line = k + 1;
         let l = raw.split('#').next().unwrap_or("").trim();
@@ -93,8 +155,13 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<
                 return Err(at(line, format!("expected {MASS_ROW},mass_kg[,std_kg], got {} columns", cols.len())));
             }
             let positive = |c: usize, name: &str| -> Result<f64, String> {
-                let v: f64 = cols[c].parse().map_err(|_| at(line, format!("{MASS_ROW} row, column {name}: {:?} is not a number", cols[c])))?;
-                if v.is_finite() && v > 0.0 { Ok(v) } else { Err(at(line, format!("{MASS_ROW} row, column {name}: must be finite and > 0, got {v}"))) }
+                let v: f64 =
+                    cols[c].parse().map_err(|_| at(line, format!("{MASS_ROW} row, column {name}: {:?} is not a number", cols[c])))?;
+                if v.is_finite() && v > 0.0 {
+                    Ok(v)
+                } else {
+                    Err(at(line, format!("{MASS_ROW} row, column {name}: must be finite and > 0, got {v}")))
+                }
             };
             let m = positive(1, "mass_kg")?;
             if m < MIN_MASS_KG {
@@ -105,6 +172,31 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<
             } else {
                 MeasuredMass { mass_kg: m, std_kg: default_mass_std_kg(m), std_assumed: true }
             });
+            continue;
+        }
+        if let Some(condition) = Condition::ALL.into_iter().find(|c| cols[0].eq_ignore_ascii_case(c.row())) {
+            let row = condition.row();
+            if !(3..=4).contains(&cols.len()) {
+                return Err(at(line, format!("expected {row},rev_per_s,power_w[,power_std_w], got {} columns", cols.len())));
+            }
+            let num = |c: usize, name: &str| -> Result<f64, String> {
+                let v: f64 = cols[c].parse().map_err(|_| at(line, format!("{row} row, column {name}: {:?} is not a number", cols[c])))?;
+                if v.is_finite() { Ok(v) } else { Err(at(line, format!("{row} row, column {name}: must be finite, got {v}"))) }
+            };
+            let (rev_per_s, power_w) = (num(1, "rev_per_s")?, num(2, "power_w")?);
+            let (std_w, std_assumed) = if cols.len() == 4 && !cols[3].is_empty() {
+                let s = num(3, "power_std_w")?;
+                if s <= 0.0 {
+                    return Err(at(line, format!("{row} row, column power_std_w: must be > 0, got {s}")));
+                }
+                (s, false)
+            } else {
+                (default_std_w(power_w), true)
+            };
+            if conditions.iter().any(|(_, c)| c.condition == condition && c.rev_per_s == rev_per_s) {
+                return Err(at(line, format!("a second {row} row at {rev_per_s} rev/s")));
+            }
+            conditions.push((line, ConditionPoint { condition, rev_per_s, power_w, std_w, std_assumed }));
             continue;
         }
         if !(2..=3).contains(&cols.len()) {
@@ -138,23 +230,39 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<(Vec<MeasuredPoint>, Option<
     if out.is_empty() {
         return Err(format!("{}: no measurements (expected lines rev_per_s,power_w[,power_std_w])", path.display()));
     }
-    Ok((out, mass))
+    // a condition's power is compared with the simulation at that speed: it must be a measured one
+    if let Some((line, c)) = conditions.iter().find(|(_, c)| !out.iter().any(|p| p.rev_per_s == c.rev_per_s)) {
+        return Err(at(
+            *line,
+            format!(
+                "{} row, column rev_per_s: {} rev/s is not one of the measured speeds ({})",
+                c.condition.row(),
+                c.rev_per_s,
+                out.iter().map(|p| p.rev_per_s.to_string()).collect::<Vec<_>>().join(", ")
+            ),
+        ));
+    }
+    Ok(Measurements { points: out, mass, conditions: conditions.into_iter().map(|(_, c)| c).collect() })
 }
 
-/// Read a measurement CSV file: the speeds and the weighed charge, if it gives one.
-pub fn read_csv(path: &Path) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), String> {
+/// Read a measurement CSV file (see [`parse_csv`]).
+pub fn read_csv(path: &Path) -> Result<Measurements, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read measurements {}: {e}", path.display()))?;
     parse_csv(&text, path)
 }
 
-/// Write measurements as CSV (what `grist twin` produces), the weighed charge last if given.
-pub fn to_csv(points: &[MeasuredPoint], mass: Option<&MeasuredMass>) -> String {
+/// Write measurements as CSV (what `grist twin` produces): the speeds, the weighed charge if given, then
+/// the other conditions' rows.
+pub fn to_csv(m: &Measurements) -> String {
     let mut s = String::from("rev_per_s,power_w,power_std_w\n");
-    for p in points {
+    for p in &m.points {
         s += &format!("{},{},{}\n", p.rev_per_s, p.power_w, p.std_w);
     }
-    if let Some(m) = mass {
+    if let Some(m) = &m.mass {
         s += &format!("{MASS_ROW},{},{}\n", m.mass_kg, m.std_kg);
+    }
+    for c in &m.conditions {
+        s += &format!("{},{},{},{}\n", c.condition.row(), c.rev_per_s, c.power_w, c.std_w);
     }
     s
 }
@@ -165,7 +273,7 @@ mod tests {
 
     #[test]
     fn csv_with_and_without_sigma() {
-        let (p, _) = parse_csv("rev_per_s,power_w,power_std_w\n0.5, 10, 1\n1.0,20\n", Path::new("m.csv")).unwrap();
+        let p = parse_csv("rev_per_s,power_w,power_std_w\n0.5, 10, 1\n1.0,20\n", Path::new("m.csv")).unwrap().points;
         assert_eq!(p.len(), 2);
         assert!(!p[0].std_assumed && p[0].std_w == 1.0);
         assert!(p[1].std_assumed && (p[1].std_w - 1.1).abs() < 1e-12);
@@ -177,12 +285,13 @@ mod tests {
 
     #[test]
     fn csv_with_the_weighed_charge() {
-        let (p, m) = parse_csv("rev_per_s,power_w\n0.5,10\nbed_mass_kg, 4.2, 0.05\n1.0,20\n", Path::new("m.csv")).unwrap();
+        let Measurements { points: p, mass: m, .. } =
+            parse_csv("rev_per_s,power_w\n0.5,10\nbed_mass_kg, 4.2, 0.05\n1.0,20\n", Path::new("m.csv")).unwrap();
         assert_eq!(p.len(), 2);
         assert_eq!(m, Some(MeasuredMass { mass_kg: 4.2, std_kg: 0.05, std_assumed: false }));
-        let (_, m) = parse_csv("0.5,10\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap();
+        let m = parse_csv("0.5,10\nbed_mass_kg,4\n", Path::new("m.csv")).unwrap().mass;
         assert!(m.is_some_and(|m| m.std_assumed && (m.std_kg - 0.08).abs() < 1e-12));
-        assert_eq!(parse_csv("0.5,10\n", Path::new("m.csv")).unwrap().1, None);
+        assert_eq!(parse_csv("0.5,10\n", Path::new("m.csv")).unwrap().mass, None);
         let e = parse_csv("0.5,10\nbed_mass_kg,-1\n", Path::new("m.csv")).unwrap_err();
         assert!(e.contains("m.csv:2") && e.contains("mass_kg") && e.contains("> 0"), "{e}");
         let e = parse_csv("0.5,10\nbed_mass_kg,5e-324\n", Path::new("m.csv")).unwrap_err();
@@ -192,7 +301,35 @@ mod tests {
         // round trip (σ written out, so given on reading)
         let p: Vec<MeasuredPoint> = p.into_iter().map(|x| MeasuredPoint { std_assumed: false, ..x }).collect();
         let mass = MeasuredMass { mass_kg: 4.25, std_kg: 0.085, std_assumed: false };
-        let text = to_csv(&p, Some(&mass));
-        assert_eq!(parse_csv(&text, Path::new("m.csv")).unwrap(), (p.clone(), Some(mass)));
+        let all = Measurements { points: p, mass: Some(mass), conditions: vec![] };
+        assert_eq!(parse_csv(&to_csv(&all), Path::new("m.csv")).unwrap(), all);
+    }
+
+    #[test]
+    fn csv_with_dried_grains_and_shaft_power() {
+        let text = "0.5,10\n1.0,20,0.4\ndry_power_w,1.0,15,0.3\nshaft_power_w,0.5,9\n";
+        let m = parse_csv(text, Path::new("m.csv")).unwrap();
+        assert_eq!(m.points.len(), 2);
+        assert_eq!(
+            m.conditions[0],
+            ConditionPoint { condition: Condition::Dry, rev_per_s: 1.0, power_w: 15.0, std_w: 0.3, std_assumed: false }
+        );
+        assert!(
+            m.conditions[1].condition == Condition::Shaft && m.conditions[1].std_assumed && (m.conditions[1].std_w - 0.77).abs() < 1e-12
+        );
+        // a condition at a speed the power was not measured at, named with its line
+        let e = parse_csv("0.5,10\ndry_power_w,0.7,5\n1.0,20\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:2") && e.contains("dry_power_w") && e.contains("0.7 rev/s is not one of the measured speeds"), "{e}");
+        let e = parse_csv("0.5,10\nshaft_power_w,0.5,5\nshaft_power_w,0.5,6\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:3") && e.contains("second shaft_power_w"), "{e}");
+        let e = parse_csv("0.5,10\ndry_power_w,0.5\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("m.csv:2") && e.contains("columns"), "{e}");
+        let e = parse_csv("0.5,10\ndry_power_w,0.5,4,-1\n", Path::new("m.csv")).unwrap_err();
+        assert!(e.contains("power_std_w") && e.contains("> 0"), "{e}");
+        // round trip (σ written out, so given on reading)
+        let mut m = m;
+        m.conditions[1].std_assumed = false;
+        m.points.iter_mut().for_each(|p| p.std_assumed = false);
+        assert_eq!(parse_csv(&to_csv(&m), Path::new("m.csv")).unwrap(), m);
     }
 }

@@ -23,8 +23,10 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use self::fit::{Candidate, Collinearity, MassObservation, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select};
-use self::measured::{MeasuredMass, MeasuredPoint};
+use self::fit::{
+    Candidate, Collinearity, ConditionObservation, MassObservation, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select,
+};
+use self::measured::{Condition, ConditionPoint, MeasuredMass, MeasuredPoint, Measurements};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
 use self::stats::{chi2_p_value, weighted_lsq};
 use crate::effects::{EffectKind, EffectRegistry};
@@ -87,6 +89,25 @@ pub struct Residuals {
     #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub rel_gap_slope_z: f64,
     pub reading: String,
+    /// The power under other conditions (dried grains, shaft torque) against the baseline.
+    #[serde(default)]
+    pub conditions: Vec<ConditionResidual>,
+}
+
+/// The baseline against a power measured under another condition.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ConditionResidual {
+    pub condition: Condition,
+    pub rev_per_s: f64,
+    pub measured_w: f64,
+    pub measured_std_w: f64,
+    pub std_assumed: bool,
+    /// The baseline run at that speed (the baseline has no effect a condition could switch off) \[W\].
+    pub simulated_w: f64,
+    /// (simulated − measured)/measured.
+    pub rel_error: f64,
+    /// (measured − simulated)/σ, σ = measurement ⊕ the baseline run's noise.
+    pub z: f64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -153,9 +174,9 @@ pub struct Discovery {
 /// Options of `grist discover`.
 #[derive(Clone, Debug)]
 pub struct DiscoverOptions {
-    pub measured: Vec<MeasuredPoint>,
-    /// The weighed charge, if measured (one more data point; see [`MassObservation`]).
-    pub measured_mass: Option<MeasuredMass>,
+    /// The power per speed, the weighed charge if measured (one more data point; see [`MassObservation`]),
+    /// the power under other conditions (see [`ConditionObservation`]).
+    pub measured: Measurements,
     pub measured_source: String,
     /// Candidate effect names (the library by default).
     pub effects: Vec<String>,
@@ -226,10 +247,10 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         o.jobs.measure_revs,
         base.iter().zip(&rel).map(|(p, r)| format!("{:.2} rev/s ±{:.1} %", p.rev_per_s, r * 100.0)).collect::<Vec<_>>().join(", ")
     ));
-    if o.measured.iter().any(|m| m.std_assumed) {
+    if o.measured.points.iter().any(|m| m.std_assumed) {
         findings.push("measurement σ not given: assumed 3 % + 0.5 W".to_string());
     }
-    if let Some(m) = &o.measured_mass {
+    if let Some(m) = &o.measured.mass {
         let z = (m.mass_kg - bed.bed_mass_kg) / m.std_kg;
         findings.push(format!(
             "the charge was weighed: {:.3} ± {:.3} kg{}, {:.2} × the simulated bed ({z:.1} σ off){}",
@@ -239,6 +260,12 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
             m.mass_kg / bed.bed_mass_kg,
             if z.abs() > 2.0 { " — the simulated charge does not match the weighed one" } else { "" }
         ));
+    }
+    for c in Condition::ALL {
+        let at: Vec<String> = o.measured.conditions.iter().filter(|p| p.condition == c).map(|p| format!("{}", p.rev_per_s)).collect();
+        if !at.is_empty() {
+            findings.push(format!("also measured: {} at {} rev/s", c.describe(), at.join(", ")));
+        }
     }
     Audit {
         particles: bed.particle_count,
@@ -257,7 +284,7 @@ fn audit(scene: &Scene, o: &DiscoverOptions, bed: &crate::protocol::report::BedF
         replicate_rel_noise: 0.0,
         sim_to_meas_noise: Vec::new(),
         noise_caution: None,
-        weighed_charge: o.measured_mass,
+        weighed_charge: o.measured.mass,
         findings,
     }
 }
@@ -352,7 +379,7 @@ fn residuals(measured: &[MeasuredPoint], base: &[SimPoint], sigma: &[f64]) -> Re
         slope_z,
         trends[0].model
     );
-    Residuals { rows, chi2, p_value: p, trends, rel_gap_slope_per_rev_s: slope, rel_gap_slope_z: slope_z, reading }
+    Residuals { rows, chi2, p_value: p, trends, rel_gap_slope_per_rev_s: slope, rel_gap_slope_z: slope_z, reading, conditions: Vec::new() }
 }
 
 /// Run the workflow on `scene` (the baseline model) against `o.measured`.
@@ -372,7 +399,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         )));
     }
     let p = o.print;
-    let speeds: Vec<f64> = o.measured.iter().map(|m| m.rev_per_s).collect();
+    let speeds: Vec<f64> = o.measured.points.iter().map(|m| m.rev_per_s).collect();
     let n = speeds.len();
     say(p, &format!("grist discover: scene {} against {} ({} speeds)", scene.file.name, o.measured_source, n));
 
@@ -383,7 +410,11 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         .iter()
         .map(|name| {
             let e = library.get(name).expect("checked above");
-            Candidate { scales_bed_mass: e.scales_bed_mass(), ..Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement()) }
+            Candidate {
+                scales_bed_mass: e.scales_bed_mass(),
+                vanishes_when_dry: e.vanishes_when_dry(),
+                ..Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement())
+            }
         })
         .collect();
     // baseline, its replicate (realization noise), then the probes
@@ -442,7 +473,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         100.0 * rel_rep
     ));
 
-    audit.sim_to_meas_noise = o.measured.iter().zip(base).map(|(m, b)| b.std_err_w / m.std_w.max(1e-12)).collect();
+    audit.sim_to_meas_noise = o.measured.points.iter().zip(base).map(|(m, b)| b.std_err_w / m.std_w.max(1e-12)).collect();
     audit.noise_caution = noise_caution(&audit.sim_to_meas_noise, o.jobs.measure_revs);
     if let Some(c) = &audit.noise_caution {
         audit.findings.push(c.clone());
@@ -453,8 +484,28 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
 
     // step 2: residuals
-    let sigma: Vec<f64> = o.measured.iter().zip(base).map(|(m, b)| (m.std_w * m.std_w + b.std_err_w * b.std_err_w).sqrt()).collect();
-    let res = residuals(&o.measured, base, &sigma);
+    let sigma: Vec<f64> = o.measured.points.iter().zip(base).map(|(m, b)| (m.std_w * m.std_w + b.std_err_w * b.std_err_w).sqrt()).collect();
+    let mut res = residuals(&o.measured.points, base, &sigma);
+    // a condition's point is at one of the measured speeds (checked when the file was read)
+    let speed_of = |c: &ConditionPoint| speeds.iter().position(|&s| s == c.rev_per_s).expect("a condition's speed is a measured one");
+    res.conditions = o
+        .measured
+        .conditions
+        .iter()
+        .map(|c| {
+            let b = &base[speed_of(c)];
+            ConditionResidual {
+                condition: c.condition,
+                rev_per_s: c.rev_per_s,
+                measured_w: c.power_w,
+                measured_std_w: c.std_w,
+                std_assumed: c.std_assumed,
+                simulated_w: b.power_w,
+                rel_error: (b.power_w - c.power_w) / c.power_w,
+                z: (c.power_w - b.power_w) / (c.std_w.powi(2) + b.std_err_w.powi(2)).sqrt(),
+            }
+        })
+        .collect();
     say(p, "\n2. residuals (σ = measurement ⊕ simulation noise)");
     say(p, "   rev/s | measured W | simulated W | gap W | rel. error | z | torque gap N·m");
     for r in &res.rows {
@@ -484,20 +535,48 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         ),
     );
     say(p, &format!("   {}", res.reading));
+    for r in &res.conditions {
+        say(
+            p,
+            &format!(
+                "   {} at {:.2} rev/s: measured {:.2} ± {:.2}{} W, baseline {:.2} W, rel. error {:+.1} %, z = {:+.1}",
+                r.condition.describe(),
+                r.rev_per_s,
+                r.measured_w,
+                r.measured_std_w,
+                if r.std_assumed { "*" } else { "" },
+                r.simulated_w,
+                r.rel_error * 100.0,
+                r.z
+            ),
+        );
+    }
 
     // steps 3-5
     let pb = Problem {
         omega_rad_per_s: speeds.iter().map(|s| 2.0 * std::f64::consts::PI * s).collect(),
-        measured_w: o.measured.iter().map(|m| m.power_w).collect(),
-        meas_std_w: o.measured.iter().map(|m| m.std_w).collect(),
+        measured_w: o.measured.points.iter().map(|m| m.power_w).collect(),
+        meas_std_w: o.measured.points.iter().map(|m| m.std_w).collect(),
         base_std_w: base.iter().map(|b| b.std_err_w).collect(),
         sigma_w: sigma.clone(),
         baseline_w: base.iter().map(|b| b.power_w).collect(),
         candidates: candidates.clone(),
-        mass: o.measured_mass.map(|m| MassObservation { measured_kg: m.mass_kg, std_kg: m.std_kg, baseline_kg: bed.bed_mass_kg }),
+        mass: o.measured.mass.map(|m| MassObservation { measured_kg: m.mass_kg, std_kg: m.std_kg, baseline_kg: bed.bed_mass_kg }),
+        conditions: o
+            .measured
+            .conditions
+            .iter()
+            .map(|c| ConditionObservation { condition: c.condition, speed: speed_of(c), measured_w: c.power_w, meas_std_w: c.std_w })
+            .collect(),
     };
     if let (Some(m), Some(z)) = (pb.mass, pb.mass_z(&[])) {
-        say(p, &format!("   weighed charge: {:.3} kg against the simulated {:.3} kg, z = {z:+.1} (a data point of every fit below)", m.measured_kg, m.baseline_kg));
+        say(
+            p,
+            &format!(
+                "   weighed charge: {:.3} kg against the simulated {:.3} kg, z = {z:+.1} (a data point of every fit below)",
+                m.measured_kg, m.baseline_kg
+            ),
+        );
     }
     say(p, "\n3-4. candidates and signatures (ΔP at the reference value, W; z = ΔP/σ)");
     for (ci, c) in candidates.iter().enumerate() {
@@ -563,7 +642,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         .unwrap_or_default();
     std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
     let mut table = Vec::new();
-    let mean_base = o.measured.iter().zip(base).map(|(m, b)| ((b.observed_power_w - m.power_w) / m.power_w).abs()).sum::<f64>() / n as f64;
+    let mean_base =
+        o.measured.points.iter().zip(base).map(|(m, b)| ((b.observed_power_w - m.power_w) / m.power_w).abs()).sum::<f64>() / n as f64;
     let mut mean_corr = None;
     let mut corrected_seed = None;
     let mut sims_run = points.len() - cached;
@@ -583,7 +663,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             sims_cached += cp.iter().filter(|x| x.from_cache).count();
             sims_run += cp.iter().filter(|x| !x.from_cache).count();
             // observation effects of the corrected scene apply to its shaft power
-            for ((m, b), c) in o.measured.iter().zip(base).zip(&cp) {
+            for ((m, b), c) in o.measured.points.iter().zip(base).zip(&cp) {
                 let corr = crate::effects::observed_power_w(&corrected, &library, c.power_w, c.torque_nm);
                 table.push(CorrectedRow {
                     rev_per_s: m.rev_per_s,
@@ -690,12 +770,19 @@ pub struct TwinOptions {
     /// Also weigh the charge: the simulated bed's mass times the hidden effects' mass factors, with σ =
     /// 2 % and its own noise draw (after the speeds', so the powers do not depend on it).
     pub weigh_charge: bool,
+    /// Also measure the power with the grains dried at every speed: the hidden engine effects that vanish
+    /// when dry left out (a run of its own only when that changes the hidden set), observation effects kept.
+    pub dry_grains: bool,
+    /// Also measure the shaft power at every speed (a torque transducer): the hidden run's power before
+    /// any observation effect.
+    pub shaft_torque: bool,
 }
 
-/// Synthetic measurements: the scene with hidden effects, plus seeded Gaussian noise. Returns the points
-/// written to `out_dir/measured.csv` (σ = noise_rel · P, floored at 0.05 W), and the weighed charge when
-/// asked for (written as the file's `bed_mass_kg` row).
-pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<(Vec<MeasuredPoint>, Option<MeasuredMass>), RunError> {
+/// Synthetic measurements: the scene with hidden effects, plus seeded Gaussian noise. Returns what it wrote
+/// to `out_dir/measured.csv`: the power per speed (σ = noise_rel · P, floored at 0.05 W), and when asked
+/// for the weighed charge (the `bed_mass_kg` row) and the power with dried grains and at the shaft (their
+/// rows). The noise is drawn in that order, so each addition leaves the earlier numbers as they were.
+pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
     let library = EffectRegistry::default();
     let mut probe = with_effects(scene, &o.hide);
     probe.path = scene.path.clone();
@@ -709,31 +796,60 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<(Vec<MeasuredPoint>, Optio
     let engine: Vec<EffectSpec> =
         o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
     let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
-    let pts = run_jobs(scene, &jobs, &o.jobs)?;
+    // the dried bed: the hidden engine effects without those that vanish when dry
+    let dry_engine: Vec<EffectSpec> =
+        engine.iter().filter(|e| !library.get(&e.name).is_some_and(|x| x.vanishes_when_dry())).cloned().collect();
+    // (the same runs when no hidden effect vanishes: `dry_engine` is `engine` filtered)
+    let dry_runs_needed = o.dry_grains && dry_engine.len() < engine.len();
+    let dry_jobs: Vec<Job> = if dry_runs_needed { o.speeds.iter().map(|&s| Job::new(dry_engine.clone(), s)).collect() } else { Vec::new() };
+    let all = run_jobs(scene, &[jobs.clone(), dry_jobs].concat(), &o.jobs)?;
+    let (pts, dry_pts) = all.split_at(jobs.len());
+    let dry_pts = if !o.dry_grains {
+        &[][..]
+    } else if dry_runs_needed {
+        dry_pts
+    } else {
+        pts
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(o.seed);
     let std_normal = Normal::new(0.0, 1.0).expect("unit normal");
+    let mut noisy = |truth: f64| {
+        let sd = (o.noise_rel * truth.abs()).max(0.05);
+        (truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 }, sd)
+    };
     let out: Vec<MeasuredPoint> = pts
         .iter()
         .map(|x| {
-            let truth = crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm);
-            let sd = (o.noise_rel * truth.abs()).max(0.05);
-            let noisy = truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 };
-            MeasuredPoint { rev_per_s: x.rev_per_s, power_w: noisy, std_w: sd, std_assumed: false }
+            let (power_w, std_w) = noisy(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
+            MeasuredPoint { rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false }
         })
         .collect();
     // the real charge: the simulated bed times what the hidden effects do to its mass
-    let true_mass_kg = o
-        .hide
-        .iter()
-        .filter(|e| library.get(&e.name).is_some_and(|x| x.scales_bed_mass()))
-        .fold(bed.bed_mass_kg, |m, e| m * e.value);
+    let true_mass_kg =
+        o.hide.iter().filter(|e| library.get(&e.name).is_some_and(|x| x.scales_bed_mass())).fold(bed.bed_mass_kg, |m, e| m * e.value);
     let mass = o.weigh_charge.then(|| {
         let sd = measured::default_mass_std_kg(true_mass_kg);
         let noisy = true_mass_kg + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 };
         MeasuredMass { mass_kg: noisy, std_kg: sd, std_assumed: false }
     });
+    let mut conditions = Vec::new();
+    let mut noisy = |truth: f64| {
+        let sd = (o.noise_rel * truth.abs()).max(0.05);
+        (truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 }, sd)
+    };
+    for x in dry_pts {
+        let (power_w, std_w) = noisy(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
+        conditions.push(ConditionPoint { condition: Condition::Dry, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
+    }
+    if o.shaft_torque {
+        for x in pts {
+            let (power_w, std_w) = noisy(x.power_w);
+            conditions.push(ConditionPoint { condition: Condition::Shaft, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
+        }
+    }
+    let measured = Measurements { points: out, mass, conditions };
     std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
-    write_atomic(&o.out_dir.join("measured.csv"), measured::to_csv(&out, mass.as_ref()).as_bytes()).map_err(RunError::Other)?;
+    write_atomic(&o.out_dir.join("measured.csv"), measured::to_csv(&measured).as_bytes()).map_err(RunError::Other)?;
     let truth = serde_json::json!({
         "scene": scene.file.name,
         "hidden": o.hide,
@@ -744,9 +860,11 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<(Vec<MeasuredPoint>, Optio
         "noise_free_power_w": pts.iter().map(|x| crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm)).collect::<Vec<_>>(),
         "bed_mass_kg": true_mass_kg,
         "charge_weighed": o.weigh_charge,
+        "dry_grains_measured": o.dry_grains,
+        "shaft_torque_measured": o.shaft_torque,
     });
     write_atomic(&o.out_dir.join("truth.json"), serde_json::to_string_pretty(&truth).expect("json").as_bytes()).map_err(RunError::Other)?;
-    Ok((out, mass))
+    Ok(measured)
 }
 
 #[cfg(test)]

@@ -15,16 +15,19 @@
 //! T² (relative gap fading with speed). Rolling resistance and wall friction have the same shape here by
 //! construction: the matrix must show them as ambiguous, never as a confident wrong name.
 //!
-//! With `weigh`, every draw also weighs the charge: the drum's simulated bed ([`BED_MASS_KG`]) times the
-//! density factor, with σ 2 % and its own noise draw after the powers' (so the power draws are the same).
+//! With [`Extra::weigh_charge`], every draw also weighs the charge: the drum's simulated bed
+//! ([`BED_MASS_KG`]) times the density factor, with σ 2 % and its own noise draw after the powers' (so the
+//! power draws are the same); with [`Extra::dry_grains`] and [`Extra::shaft_torque`] it also measures the
+//! power at every speed with the liquid bridges gone (T_cap = 0) and before the drive losses (c_cu = 0),
+//! drawn after the charge's.
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fit::{Candidate, MassObservation, Probe, Problem, VerdictKind, select};
-use super::measured::default_mass_std_kg;
+use super::fit::{Candidate, ConditionObservation, MassObservation, Probe, Problem, VerdictKind, select};
+use super::measured::{Condition, default_mass_std_kg};
 use crate::effects::EffectRegistry;
 
 const A_NM: f64 = 2.436;
@@ -57,9 +60,23 @@ pub fn power_w(omega: f64, set: &[(&str, f64)]) -> f64 {
     p + c * t * t
 }
 
-/// The surrogate's problem: the library's candidates with analytic "probe runs", and the weighed charge if
-/// given.
-pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str], mass: Option<MassObservation>) -> Problem {
+/// What each draw measures beside the power per speed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Extra {
+    pub weigh_charge: bool,
+    pub dry_grains: bool,
+    pub shaft_torque: bool,
+}
+
+/// The surrogate's problem: the library's candidates with analytic "probe runs", the weighed charge and
+/// the other conditions' powers if given.
+pub fn problem(
+    measured_w: Vec<f64>,
+    sigma_w: Vec<f64>,
+    library: &[&str],
+    mass: Option<MassObservation>,
+    conditions: Vec<ConditionObservation>,
+) -> Problem {
     let reg = EffectRegistry::default();
     let omega: Vec<f64> = SPEEDS.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
     let base: Vec<f64> = omega.iter().map(|&w| power_w(w, &[])).collect();
@@ -69,6 +86,7 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str], mass: 
             let e = reg.get(name).expect("library effect");
             let mut c = Candidate::new(e.name(), e.kind(), e.param(), e.separating_measurement());
             c.scales_bed_mass = e.scales_bed_mass();
+            c.vanishes_when_dry = e.vanishes_when_dry();
             for v in c.probe_values() {
                 let delta: Vec<f64> = omega.iter().zip(&base).map(|(&w, b)| power_w(w, &[(e.name(), v)]) - b).collect();
                 c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()], run_std_w: vec![0.0; SPEEDS.len()] });
@@ -86,7 +104,23 @@ pub fn problem(measured_w: Vec<f64>, sigma_w: Vec<f64>, library: &[&str], mass: 
         baseline_w: base,
         candidates,
         mass,
+        conditions,
     }
+}
+
+/// The effects of `set` that act under `condition` (the surrogate's dried bed and shaft power).
+fn acting_under<'a>(set: &[(&'a str, f64)], condition: Condition) -> Vec<(&'a str, f64)> {
+    let reg = EffectRegistry::default();
+    set.iter()
+        .copied()
+        .filter(|(name, _)| {
+            let e = reg.get(name).expect("library effect");
+            match condition {
+                Condition::Dry => !e.vanishes_when_dry(),
+                Condition::Shaft => e.kind() == crate::effects::EffectKind::Engine,
+            }
+        })
+        .collect()
 }
 
 /// How the verdict of one draw relates to the truth.
@@ -138,8 +172,8 @@ pub const TRUTHS: [(&str, f64); 7] = [
 
 /// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`;
 /// with `remove_truth`, each truth's own effect is taken out of the library (the negative control: any
-/// `named` verdict is then a confident wrong name); with `weigh`, each draw also weighs the charge.
-pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool, weigh: bool) -> Vec<ConfusionRow> {
+/// `named` verdict is then a confident wrong name); `extra`: what each draw measures beside the powers.
+pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool, extra: Extra) -> Vec<ConfusionRow> {
     let reg = EffectRegistry::default();
     TRUTHS
         .iter()
@@ -156,13 +190,30 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                     let sigma: Vec<f64> = clean.iter().map(|p| noise_rel * p + 0.05).collect();
                     let meas: Vec<f64> = clean.iter().zip(&sigma).map(|(p, s)| p + s * n01.sample(&mut rng)).collect();
                     let lib: Vec<&str> = library.iter().copied().filter(|n| !(remove_truth && *n == truth)).collect();
-                    let mass = weigh.then(|| {
+                    let mass = extra.weigh_charge.then(|| {
                         let scales = reg.get(truth).is_some_and(|e| e.scales_bed_mass());
                         let true_kg = BED_MASS_KG * if scales { value } else { 1.0 };
                         let sd = default_mass_std_kg(true_kg);
                         MassObservation { measured_kg: true_kg + sd * n01.sample(&mut rng), std_kg: sd, baseline_kg: BED_MASS_KG }
                     });
-                    let pb = problem(meas, sigma, &lib, mass);
+                    let mut conditions = Vec::new();
+                    for (on, condition) in [(extra.dry_grains, Condition::Dry), (extra.shaft_torque, Condition::Shaft)] {
+                        if !on {
+                            continue;
+                        }
+                        let acting = acting_under(&set, condition);
+                        for (speed, &w) in omega.iter().enumerate() {
+                            let clean = power_w(w, &acting);
+                            let sd = noise_rel * clean + 0.05;
+                            conditions.push(ConditionObservation {
+                                condition,
+                                speed,
+                                measured_w: clean + sd * n01.sample(&mut rng),
+                                meas_std_w: sd,
+                            });
+                        }
+                    }
+                    let pb = problem(meas, sigma, &lib, mass, conditions);
                     let (models, v) = select(&pb);
                     let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
                     let first = v.models.first().map(|s| s.as_str()).unwrap_or("");

@@ -140,6 +140,9 @@ impl Effect for CapillaryEffect {
         }
         Ok(Some(Box::new(CapillaryPlugin(Capillary::new(value, r_mean, weight)))))
     }
+    fn vanishes_when_dry(&self) -> bool {
+        true
+    }
     fn separating_measurement(&self) -> &'static str {
         "power with the same grains dried (liquid bridges vanish; mass, shape and drive effects stay)"
     }

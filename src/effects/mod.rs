@@ -90,6 +90,11 @@ pub trait Effect: Send + Sync {
     fn scales_bed_mass(&self) -> bool {
         false
     }
+    /// Whether the effect is gone when the same grains are dried (liquid bridges), which a power
+    /// measurement of the dried bed tests ([`crate::discovery::measured::Condition::Dry`]).
+    fn vanishes_when_dry(&self) -> bool {
+        false
+    }
 }
 
 /// The effects a scene and the workflow can use, by name.
