@@ -270,7 +270,7 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(scene_path()).unwrap().replace(
         "experiment: None,",
-        "experiment: (source: \"test\", fill_fraction: 0.15, bed_mass_kg: 0.8, points: [(rev_per_s: 0.48, measured_power_w: 2.0), (rev_per_s: 0.63, measured_power_w: 2.6), (rev_per_s: 0.95, measured_power_w: 4.2), (rev_per_s: 1.27, measured_power_w: 6.4), (rev_per_s: 1.58, measured_power_w: 9.0)]),",
+        "experiment: (source: \"test\", fill_fraction: 0.15, bed_mass_kg: 0.8, points: [(rev_per_s: 0.48, measured_power_w: 2.0), (rev_per_s: 0.63, measured_power_w: 2.6), (rev_per_s: 0.95, measured_power_w: 4.2), (rev_per_s: 1.27, measured_power_w: 6.4), (rev_per_s: 1.58, measured_power_w: 9.0)], dry_points: [(rev_per_s: 0.63, measured_power_w: 2.4)], shaft_points: [(rev_per_s: 1.58, measured_power_w: 8.5, measured_power_std_w: 0.3)]),",
     );
     let scene = dir.join("scene.ron");
     std::fs::write(&scene, text).unwrap();
@@ -306,6 +306,12 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     assert!(d.residuals.rows.iter().all(|r| r.std_assumed && (r.measured_std_w - (0.03 * r.measured_w + 0.5)).abs() < 1e-12));
     assert!(d.audit.bed_mass_kg > 0.5 && d.audit.fill_fraction > 0.0);
     assert_eq!(d.models.len(), 1 + 6 + 15, "baseline, six singles, fifteen pairs");
-    assert!(d.models.iter().all(|m| m.predicted_bed_mass_kg.is_some() && m.dof + m.effects.len() == 6), "five speeds and the charge");
+    assert!(
+        d.models.iter().all(|m| m.predicted_bed_mass_kg.is_some() && m.predicted_condition_w.len() == 2 && m.dof + m.effects.len() == 8),
+        "five speeds, the charge, a dried-bed and a shaft power"
+    );
+    assert!(stdout.contains("power with the grains dried at 0.63 rev/s: measured 2.40 ± 0.57* W"), "{stdout}");
+    assert!(stdout.contains("shaft power (torque transducer) at 1.58 rev/s: measured 8.50 ± 0.30 W"), "{stdout}");
+    assert_eq!(d.residuals.conditions.len(), 2);
     assert_eq!(d.audit.weighed_charge.map(|m| m.mass_kg), Some(0.8));
 }

@@ -407,7 +407,7 @@ fn discover(args: DiscoverArgs) -> Result<(), RunError> {
             crate::discovery::measured::Measurements {
                 points: crate::discovery::measured::from_scene(&scene).map_err(RunError::Other)?,
                 mass: crate::discovery::measured::mass_from_scene(&scene),
-                conditions: Vec::new(),
+                conditions: crate::discovery::measured::conditions_from_scene(&scene),
             },
             format!("{} experiment block", args.scene.display()),
         ),

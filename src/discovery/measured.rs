@@ -127,6 +127,24 @@ pub fn mass_from_scene(scene: &Scene) -> Option<MeasuredMass> {
     })
 }
 
+/// The scene's other-condition points (`experiment.dry_points`, `experiment.shaft_points`; validated with
+/// the scene: at measured speeds, each once).
+pub fn conditions_from_scene(scene: &Scene) -> Vec<ConditionPoint> {
+    let Some(e) = scene.file.experiment.as_ref() else { return Vec::new() };
+    [(&e.dry_points, Condition::Dry), (&e.shaft_points, Condition::Shaft)]
+        .into_iter()
+        .flat_map(|(list, condition)| {
+            list.iter().map(move |p| ConditionPoint {
+                condition,
+                rev_per_s: p.rev_per_s,
+                power_w: p.measured_power_w,
+                std_w: p.measured_power_std_w.unwrap_or_else(|| default_std_w(p.measured_power_w)),
+                std_assumed: p.measured_power_std_w.is_none(),
+            })
+        })
+        .collect()
+}
+
 /// Parse a measurement CSV: the speeds, the weighed charge if a `bed_mass_kg,MASS[,STD]` row gives it, and
 /// the power under other conditions (`dry_power_w,REV,POWER[,STD]`, `shaft_power_w,REV,POWER[,STD]`; REV
 /// must be one of the measured speeds, each condition once per speed). A header line (`rev_per_s,...`) is

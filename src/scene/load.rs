@@ -292,6 +292,22 @@ impl Scene {
                     p.positive(&format!("experiment.points[{k}].measured_power_std_w"), s);
                 }
             }
+            // other conditions: at measured speeds, each once
+            for (list, field) in [(&e.dry_points, "experiment.dry_points"), (&e.shaft_points, "experiment.shaft_points")] {
+                for (k, pt) in list.iter().enumerate() {
+                    let at = |f: &str| format!("{field}[{k}].{f}");
+                    p.require(speeds.contains(&pt.rev_per_s), &at("rev_per_s"), || {
+                        format!("{} rev/s is not one of experiment.points' speeds", pt.rev_per_s)
+                    });
+                    p.require(!list[..k].iter().any(|q| q.rev_per_s == pt.rev_per_s), &at("rev_per_s"), || {
+                        format!("{} rev/s is listed twice", pt.rev_per_s)
+                    });
+                    p.require(pt.measured_power_w.is_finite(), &at("measured_power_w"), || "must be finite".into());
+                    if let Some(s) = pt.measured_power_std_w {
+                        p.positive(&at("measured_power_std_w"), s);
+                    }
+                }
+            }
         }
         let effects = EffectRegistry::default();
         for (k, spec) in f.effects.iter().enumerate() {

@@ -342,6 +342,23 @@ pub struct ExperimentSpec {
     #[serde(default)]
     pub bed_mass_std_kg: Option<f64>,
     pub points: Vec<ExperimentPoint>,
+    /// The power of the same charge with the grains dried, at some of the `points`' speeds, if measured.
+    #[serde(default)]
+    pub dry_points: Vec<ConditionPointSpec>,
+    /// The shaft power (torque transducer × ω), at some of the `points`' speeds, if measured.
+    #[serde(default)]
+    pub shaft_points: Vec<ConditionPointSpec>,
+}
+
+/// A power measured under another condition (`dry_points`, `shaft_points`) at one of the measured speeds.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ConditionPointSpec {
+    pub rev_per_s: f64,
+    pub measured_power_w: f64,
+    /// One-sigma uncertainty, if known (default 3 % + 0.5 W).
+    #[serde(default)]
+    pub measured_power_std_w: Option<f64>,
 }
 
 /// One measured speed.
