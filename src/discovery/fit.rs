@@ -323,36 +323,22 @@ impl Problem {
     /// Linear in σ, not in σ², so the variance does not dip between probes (which would pull fits onto
     /// the probe values); observation effects scale the simulation part by dP_rep/dP.
     pub fn variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize) -> f64 {
-        self.meas_std_w[i].powi(2) + self.sim_variance(set, pred_shaft_w, i, None)
-    }
-
-    /// The simulation's part of [`Problem::variance`] at speed i under `condition`.
-    fn sim_variance(&self, set: &[(usize, f64)], pred_shaft_w: f64, i: usize, condition: Option<Condition>) -> f64 {
         let sb = self.base_std_w[i];
         let mut sim = sb * sb;
         for &(c, th) in set {
-            let cand = &self.candidates[c];
-            if cand.kind == EffectKindTag::Engine && cand.acts_under(condition) {
-                let s = cand.probe_noise(i, th);
+            if self.candidates[c].kind == EffectKindTag::Engine {
+                let s = self.candidates[c].probe_noise(i, th);
                 sim += s * s;
             }
         }
         for &(c, th) in set {
-            let cand = &self.candidates[c];
-            if cand.kind == EffectKindTag::Observation && cand.acts_under(condition) {
+            if self.candidates[c].kind == EffectKindTag::Observation {
                 // P_rep = P + c (P/ω)²: dP_rep/dP = 1 + 2 c P/ω²
                 let w = self.omega_rad_per_s[i];
                 sim *= (1.0 + 2.0 * th * pred_shaft_w / (w * w)).powi(2);
             }
         }
-        sim
-    }
-
-    /// z-score of the set's prediction of the k-th other-condition power (its marginal σ).
-    pub fn condition_z(&self, set: &[(usize, f64)], k: usize) -> f64 {
-        let o = &self.conditions[k];
-        let (shaft, pred) = self.predict_under(set, o.speed, Some(o.condition));
-        (o.measured_w - pred) / (o.meas_std_w.powi(2) + self.sim_variance(set, shaft, o.speed, Some(o.condition))).sqrt()
+        self.meas_std_w[i].powi(2) + sim
     }
 
     /// χ² of the set's prediction over the speeds in `mask`, plus the weighed charge's term when measured
@@ -376,7 +362,8 @@ impl Problem {
     /// χ² of the data points at speed i — its power (when `with_power`) and its other-condition powers —
     /// with their covariance: each measurement's own σ², and the simulation noise they share (the baseline
     /// run's, and the probe runs' of every engine effect acting on both points, scaled by each point's
-    /// observation factor). Counted as independent, one run's deviation would weigh once per point.
+    /// observation factor) — for a lone power, the same as [`Problem::variance`] (which that case uses, for the
+    /// same bits as before the conditions). Counted as independent, one run's deviation would weigh once per point.
     fn block_chi2(&self, set: &[(usize, f64)], i: usize, with_power: bool) -> f64 {
         const MAX: usize = 1 + Condition::ALL.len();
         // per point: condition (None: the power), residual, measurement σ, observation factor

@@ -400,6 +400,14 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
     let p = o.print;
     let speeds: Vec<f64> = o.measured.points.iter().map(|m| m.rev_per_s).collect();
+    if let Some(c) = o.measured.conditions.iter().find(|c| !speeds.contains(&c.rev_per_s)) {
+        return Err(RunError::Other(format!(
+            "{}: the {} at {} rev/s is not at a measured speed",
+            o.measured_source,
+            c.condition.describe(),
+            c.rev_per_s
+        )));
+    }
     let n = speeds.len();
     say(p, &format!("grist discover: scene {} against {} ({} speeds)", scene.file.name, o.measured_source, n));
 
@@ -778,6 +786,30 @@ pub struct TwinOptions {
     pub shaft_torque: bool,
 }
 
+/// The twin's seeded measurement noise: one stream, drawn in the order the measurements are made.
+struct TwinNoise {
+    rng: rand_chacha::ChaCha8Rng,
+    unit: Normal<f64>,
+    rel: f64,
+}
+
+impl TwinNoise {
+    fn new(seed: u64, rel: f64) -> Self {
+        Self { rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed), unit: Normal::new(0.0, 1.0).expect("unit normal"), rel }
+    }
+
+    /// `truth` plus a Gaussian draw of σ `sd` (nothing, and no draw, when the noise is off).
+    fn add(&mut self, truth: f64, sd: f64) -> f64 {
+        truth + if self.rel > 0.0 { sd * self.unit.sample(&mut self.rng) } else { 0.0 }
+    }
+
+    /// A power measurement of `truth` \[W\]: (value, σ = rel · |truth|, floored at 0.05 W).
+    fn power(&mut self, truth: f64) -> (f64, f64) {
+        let sd = (self.rel * truth.abs()).max(0.05);
+        (self.add(truth, sd), sd)
+    }
+}
+
 /// Synthetic measurements: the scene with hidden effects, plus seeded Gaussian noise. Returns what it wrote
 /// to `out_dir/measured.csv`: the power per speed (σ = noise_rel · P, floored at 0.05 W), and when asked
 /// for the weighed charge (the `bed_mass_kg` row) and the power with dried grains and at the shaft (their
@@ -811,16 +843,11 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
     } else {
         pts
     };
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(o.seed);
-    let std_normal = Normal::new(0.0, 1.0).expect("unit normal");
-    let mut noisy = |truth: f64| {
-        let sd = (o.noise_rel * truth.abs()).max(0.05);
-        (truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 }, sd)
-    };
+    let mut noise = TwinNoise::new(o.seed, o.noise_rel);
     let out: Vec<MeasuredPoint> = pts
         .iter()
         .map(|x| {
-            let (power_w, std_w) = noisy(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
+            let (power_w, std_w) = noise.power(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
             MeasuredPoint { rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false }
         })
         .collect();
@@ -829,21 +856,16 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
         o.hide.iter().filter(|e| library.get(&e.name).is_some_and(|x| x.scales_bed_mass())).fold(bed.bed_mass_kg, |m, e| m * e.value);
     let mass = o.weigh_charge.then(|| {
         let sd = measured::default_mass_std_kg(true_mass_kg);
-        let noisy = true_mass_kg + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 };
-        MeasuredMass { mass_kg: noisy, std_kg: sd, std_assumed: false }
+        MeasuredMass { mass_kg: noise.add(true_mass_kg, sd), std_kg: sd, std_assumed: false }
     });
     let mut conditions = Vec::new();
-    let mut noisy = |truth: f64| {
-        let sd = (o.noise_rel * truth.abs()).max(0.05);
-        (truth + if o.noise_rel > 0.0 { sd * std_normal.sample(&mut rng) } else { 0.0 }, sd)
-    };
     for x in dry_pts {
-        let (power_w, std_w) = noisy(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
+        let (power_w, std_w) = noise.power(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
         conditions.push(ConditionPoint { condition: Condition::Dry, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
     }
     if o.shaft_torque {
         for x in pts {
-            let (power_w, std_w) = noisy(x.power_w);
+            let (power_w, std_w) = noise.power(x.power_w);
             conditions.push(ConditionPoint { condition: Condition::Shaft, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
         }
     }
