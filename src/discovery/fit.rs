@@ -407,6 +407,33 @@ impl Problem {
         quadratic_form_inverse(&cov, &r, m)
     }
 
+    /// Whether candidate c's signature at θ is resolved: its predicted change over the speeds is significant
+    /// (p < 0.05, χ² with one degree of freedom per speed) against the noise of that change — its probe runs'
+    /// and the baseline run's. An effect whose change is within that noise can lower χ² only through the σ
+    /// its probe noise adds to the points it acts on, which says nothing about the effect; such a model is not
+    /// a candidate answer as the second effect of a pair ([`decide`]). Observation effects (no runs) and
+    /// noise-free signatures are resolved when they change anything.
+    pub fn signature_resolved(&self, c: usize, theta: f64) -> bool {
+        let cand = &self.candidates[c];
+        if cand.kind != EffectKindTag::Engine {
+            return true;
+        }
+        let z2: f64 = (0..self.n())
+            .map(|i| {
+                let d = cand.delta_w(i, theta);
+                let v = cand.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2);
+                if v > 0.0 {
+                    d * d / v
+                } else if d != 0.0 {
+                    f64::INFINITY
+                } else {
+                    0.0
+                }
+            })
+            .sum();
+        z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
+    }
+
     /// z-score of the set's prediction at speed i.
     pub fn z(&self, set: &[(usize, f64)], i: usize) -> f64 {
         let (shaft, pred) = self.predict_at(set, i);
@@ -542,6 +569,14 @@ pub struct ModelScore {
     /// The power it predicts under each other measured condition, in the problem's order \[W\].
     #[serde(default)]
     pub predicted_condition_w: Vec<f64>,
+    /// Every effect's signature at its fitted value is resolved from its runs' noise
+    /// ([`Problem::signature_resolved`]); a pair that is not is never the answer ([`decide`]).
+    #[serde(default = "resolved_default")]
+    pub resolved: bool,
+}
+
+fn resolved_default() -> bool {
+    true
 }
 
 fn curvature_std(f: impl Fn(f64) -> f64, v: f64, lo: f64, hi: f64) -> f64 {
@@ -620,6 +655,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         explained_fraction: if chi2_baseline > 0.0 { 1.0 - chi2 / chi2_baseline } else { 0.0 },
         predicted_bed_mass_kg: pb.predict_mass_kg(&set),
         predicted_condition_w: pb.predict_conditions(&set),
+        resolved: set.iter().all(|&(c, v)| pb.signature_resolved(c, v)),
         predicted_w: pred,
     }
 }
@@ -785,7 +821,11 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     }
     let consistent = |m: &ModelScore| m.p_value >= P_CONSISTENT;
     let interior = |m: &ModelScore| m.effects.iter().all(|e| !e.at_bound);
-    let mut ranked: Vec<&ModelScore> = scores[1..].iter().filter(|m| m.aicc.is_finite()).collect();
+    // A pair one of whose effects changes the power by less than that effect's run noise is the other effect
+    // plus noise (its probe noise, added to the σ of the points it acts on, lowers χ² without changing a
+    // prediction): not a candidate answer. Single effects stay, resolved or not, so that the best account of
+    // the data is never replaced by a worse one.
+    let mut ranked: Vec<&ModelScore> = scores[1..].iter().filter(|m| m.aicc.is_finite() && (m.effects.len() < 2 || m.resolved)).collect();
     ranked.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
     let Some(best) = ranked.first().copied() else {
         return Verdict { kind: VerdictKind::None, models: vec![], reason: "no candidate could be fitted".into(), advice: None };
@@ -851,7 +891,7 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     // since five such pairs are tried) means one effect is not the whole story.
     let better_pair = scores[1..]
         .iter()
-        .filter(|m| m.effects.len() == 2 && consistent(m) && interior(m))
+        .filter(|m| m.effects.len() == 2 && consistent(m) && interior(m) && m.resolved)
         .filter(|m| {
             let superset = m.effects.iter().any(|e| e.name == best.effects[0].name);
             m.chi2 < best.chi2 - if superset { LRT_1PCT } else { LRT_5PCT }
@@ -1002,6 +1042,7 @@ mod tests {
             predicted_w: pb.predict(&[(1, 2.0)]),
             predicted_bed_mass_kg: Some(8.0),
             predicted_condition_w: Vec::new(),
+            resolved: true,
         };
         // the 3-rev twin of density_scale = 2.0 with the charge weighed: the single fits (p = 0.27), the pair
         // with a small second effect is 0.5 AICc ahead and lowers χ² by 5.5, less than the 1 % likelihood-ratio step
@@ -1089,5 +1130,33 @@ mod tests {
         // independent deviations (the dried bed off the other way) do add up
         pb.conditions[0].measured_w = 13.0;
         assert!(pb.chi2_of(&[], &[true; 5]) > 1e3, "opposite deviations cannot both be the run's");
+    }
+
+    /// A second effect whose runs change nothing beyond their noise must not join a pair, even though its
+    /// probe noise, added to the σ of every point, lowers χ² past the likelihood-ratio threshold.
+    #[test]
+    fn a_noise_only_second_effect_does_not_make_a_pair() {
+        // +30 % everywhere: the first candidate (shape) at 1.0, with noise; the second changes the power by
+        // a tenth of its runs' noise
+        let base = [10.0, 14.0, 22.0, 31.0, 38.0];
+        let measured: Vec<f64> = base.iter().enumerate().map(|(i, b)| 1.3 * b + if i % 2 == 0 { 1.0 } else { -1.0 } * (0.03 * 1.3 * b + 0.05) * 1.3).collect();
+        let mut pb = look_alikes(measured, None);
+        pb.candidates[1].scales_bed_mass = false;
+        let sigma = pb.meas_std_w.clone();
+        // the noisiest probe in the middle of the range, so the pair's fit sits inside it
+        for (k, p) in pb.candidates[1].probes.iter_mut().enumerate() {
+            p.delta_w = sigma.iter().map(|s| 0.3 * s).collect();
+            p.run_std_w = sigma.iter().map(|s| if k == 1 { 3.0 } else { 0.5 } * s).collect();
+        }
+        let all = [true; 5];
+        let single = pb.chi2_of(&[(0, 1.0)], &all);
+        let pair = pb.chi2_of(&[(0, 1.0), (1, 1.75)], &all);
+        assert!(pair < single - LRT_1PCT, "the noise alone beats the likelihood-ratio step: {single} -> {pair}");
+        assert!(pb.signature_resolved(0, 1.0) && !pb.signature_resolved(1, 1.75));
+        let (scores, v) = select(&pb);
+        let noisy_pair = scores.iter().find(|m| m.label == "shape+density").unwrap();
+        assert!(noisy_pair.p_value >= P_CONSISTENT && noisy_pair.effects.iter().all(|e| !e.at_bound) && !noisy_pair.resolved, "{noisy_pair:?}");
+        assert!(noisy_pair.chi2 < scores.iter().find(|m| m.label == "shape").unwrap().chi2 - LRT_1PCT, "{scores:?}");
+        assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["shape".to_string()]), "{v:?}");
     }
 }

@@ -619,7 +619,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             p,
             &format!(
                 "   {:<40} | {} | {:.2} | {:.3} | {:.1} | {:.2} | {:.1} %",
-                m.label,
+                format!("{}{}", m.label, if m.resolved { "" } else { "*" }),
                 vals,
                 m.chi2,
                 m.p_value,
@@ -628,6 +628,9 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                 m.loso_mean_abs_rel_error * 100.0
             ),
         );
+    }
+    if models.iter().any(|m| !m.resolved) {
+        say(p, "   (*: an effect's fitted change is within the noise of its runs — not a candidate answer)");
     }
     say(p, &format!("\nverdict: {:?} {}", verdict.kind, verdict.models.join(" | ")));
     say(p, &format!("   {}", verdict.reason));
