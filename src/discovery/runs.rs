@@ -175,3 +175,30 @@ pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPo
     });
     results.into_inner().expect("no job panicked").into_iter().map(|r| r.expect("every job ran")).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::SimPoint;
+
+    /// A cached run must read back bit for bit, so a workflow from the cache gives the numbers of a fresh
+    /// one (serde_json's default float parser can miss by one ulp; grist enables `float_roundtrip`). The
+    /// values are ones the default parser reads one ulp off (found by a search over random powers).
+    #[test]
+    fn cached_runs_read_back_bit_for_bit() {
+        let p = SimPoint {
+            rev_per_s: 0.48,
+            power_w: 55.393536131272924,
+            observed_power_w: 19.844004278856286,
+            torque_nm: -31.704939908360842,
+            batch_means_w: vec![97.96215956506859, 28.321547795941914, 1.7406566388286637, 0.1 + 0.2, f64::MIN_POSITIVE],
+            std_err_w: 1.7406566388286637,
+            wall_time_s: 1.0,
+            from_cache: false,
+        };
+        let back: SimPoint = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert_eq!(back, p);
+        for (a, b) in back.batch_means_w.iter().zip(&p.batch_means_w) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+    }
+}
