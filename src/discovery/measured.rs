@@ -197,20 +197,9 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Measurements, String> {
             if !(3..=4).contains(&cols.len()) {
                 return Err(at(line, format!("expected {row},rev_per_s,power_w[,power_std_w], got {} columns", cols.len())));
             }
-            let num = |c: usize, name: &str| -> Result<f64, String> {
-                let v: f64 = cols[c].parse().map_err(|_| at(line, format!("{row} row, column {name}: {:?} is not a number", cols[c])))?;
-                if v.is_finite() { Ok(v) } else { Err(at(line, format!("{row} row, column {name}: must be finite, got {v}"))) }
-            };
-            let (rev_per_s, power_w) = (num(1, "rev_per_s")?, num(2, "power_w")?);
-            let (std_w, std_assumed) = if cols.len() == 4 && !cols[3].is_empty() {
-                let s = num(3, "power_std_w")?;
-                if s <= 0.0 {
-                    return Err(at(line, format!("{row} row, column power_std_w: must be > 0, got {s}")));
-                }
-                (s, false)
-            } else {
-                (default_std_w(power_w), true)
-            };
+            let field = |msg: String| at(line, format!("{row} row, {msg}"));
+            let (rev_per_s, power_w) = (finite(&cols, 1, "rev_per_s", &field)?, finite(&cols, 2, "power_w", &field)?);
+            let (std_w, std_assumed) = power_sigma(&cols, 3, power_w, &field)?;
             if conditions.iter().any(|(_, c)| c.condition == condition && c.rev_per_s == rev_per_s) {
                 return Err(at(line, format!("a second {row} row at {rev_per_s} rev/s")));
             }
@@ -220,12 +209,9 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Measurements, String> {
         if !(2..=3).contains(&cols.len()) {
             return Err(at(line, format!("expected rev_per_s,power_w[,power_std_w], got {} columns", cols.len())));
         }
-        let num = |c: usize, name: &str| -> Result<f64, String> {
-            let v: f64 = cols[c].parse().map_err(|_| at(line, format!("column {name}: {:?} is not a number", cols[c])))?;
-            if v.is_finite() { Ok(v) } else { Err(at(line, format!("column {name}: must be finite, got {v}"))) }
-        };
-        let speed = num(0, "rev_per_s")?;
-        let power = num(1, "power_w")?;
+        let field = |msg: String| at(line, msg);
+        let speed = finite(&cols, 0, "rev_per_s", &field)?;
+        let power = finite(&cols, 1, "power_w", &field)?;
         if speed <= 0.0 {
             return Err(at(line, format!("column rev_per_s: speeds must be > 0, got {speed}")));
         }
@@ -234,15 +220,7 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Measurements, String> {
         {
             return Err(at(line, format!("column rev_per_s: speeds must increase strictly, got {speed} after {}", prev.rev_per_s)));
         }
-        let (std_w, std_assumed) = if cols.len() == 3 && !cols[2].is_empty() {
-            let s = num(2, "power_std_w")?;
-            if s <= 0.0 {
-                return Err(at(line, format!("column power_std_w: must be > 0, got {s}")));
-            }
-            (s, false)
-        } else {
-            (default_std_w(power), true)
-        };
+        let (std_w, std_assumed) = power_sigma(&cols, 2, power, &field)?;
         out.push(MeasuredPoint { rev_per_s: speed, power_w: power, std_w, std_assumed });
     }
     if out.is_empty() {
@@ -261,6 +239,25 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Measurements, String> {
         ));
     }
     Ok(Measurements { points: out, mass, conditions: conditions.into_iter().map(|(_, c)| c).collect() })
+}
+
+/// Column `c` of a CSV row as a finite number; `field` turns "column NAME: problem" into the error (file,
+/// line, row kind).
+fn finite(cols: &[&str], c: usize, name: &str, field: &dyn Fn(String) -> String) -> Result<f64, String> {
+    let v: f64 = cols[c].parse().map_err(|_| field(format!("column {name}: {:?} is not a number", cols[c])))?;
+    if v.is_finite() { Ok(v) } else { Err(field(format!("column {name}: must be finite, got {v}"))) }
+}
+
+/// The optional σ in column `c` (> 0) of a power row, or the assumed 3 % + 0.5 W of `power_w`; (σ, assumed).
+fn power_sigma(cols: &[&str], c: usize, power_w: f64, field: &dyn Fn(String) -> String) -> Result<(f64, bool), String> {
+    if cols.len() <= c || cols[c].is_empty() {
+        return Ok((default_std_w(power_w), true));
+    }
+    let s = finite(cols, c, "power_std_w", field)?;
+    if s <= 0.0 {
+        return Err(field(format!("column power_std_w: must be > 0, got {s}")));
+    }
+    Ok((s, false))
 }
 
 /// Read a measurement CSV file (see [`parse_csv`]).
