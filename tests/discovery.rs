@@ -1,13 +1,16 @@
 //! The discrepancy workflow, proven on synthetic data with known hidden effects.
 //!
-//! 1. The fast analytic tier: hundreds of noise draws through steps 2–5, confusion matrix asserted.
-//! 2. Twin experiments on the small test scene `scenes/drum_twin.ron` (DEM, in CI, 2 rev measured, the
-//!    charge weighed): every effect hidden alone must be named, or come first in an ambiguous verdict (or be
-//!    the second of a pair flagged as not separable), density_scale named outright; its value within 25 % of
-//!    |θ − θ_off|, and the mean |relative error| at least halved by the corrected run (new seed); negative
-//!    controls: nothing hidden, the hidden effect removed from the library, two effects hidden at once; and
-//!    density_scale on power alone (ambiguous with its look-alike, with the advice to weigh the bed). All
-//!    experiments share one cache of beds and runs, so the baseline and probe runs are simulated once.
+//! 1. The fast analytic tier: hundreds of noise draws through steps 2–5, confusion matrix asserted (power
+//!    only, with the charge weighed, and with every separating measurement).
+//! 2. Twin experiments on the small test scene `scenes/drum_twin.ron` (DEM, in CI, 2 rev measured; the charge
+//!    weighed and, at every speed, the power with the grains dried and at the shaft): every effect hidden
+//!    alone must be named, alone; its value within 25 % of |θ − θ_off|, and the mean |relative error| at
+//!    least halved by the corrected run (new seed); negative controls: nothing hidden, the hidden effect
+//!    removed from the library, two effects hidden at once. With less measured: density_scale on power alone
+//!    (ambiguous with its look-alike, with the advice to weigh the bed), and capillary_cohesion and
+//!    drive_losses on power and charge (named, or ambiguous with the advice of the measurement that names
+//!    them above). All experiments share one cache of beds and runs, so the baseline and probe runs are
+//!    simulated once.
 
 use std::path::PathBuf;
 use std::process::Command;
