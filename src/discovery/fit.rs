@@ -185,11 +185,7 @@ impl Candidate {
 
     /// Whether the effect acts on a measurement under `condition` (None: the moist bed's electrical power).
     fn acts_under(&self, condition: Option<Condition>) -> bool {
-        match condition {
-            None => true,
-            Some(Condition::Dry) => !self.vanishes_when_dry,
-            Some(Condition::Shaft) => self.kind == EffectKindTag::Engine,
-        }
+        condition.is_none_or(|c| c.keeps(self.kind == EffectKindTag::Engine, self.vanishes_when_dry))
     }
 }
 

@@ -54,6 +54,16 @@ impl Condition {
         }
     }
 
+    /// Whether an effect acts on a power measured under this condition: an engine effect (`engine`) or an
+    /// observation effect, that vanishes when the grains are dried or not. The one rule the fit, the twin
+    /// and the surrogate share.
+    pub fn keeps(self, engine: bool, vanishes_when_dry: bool) -> bool {
+        match self {
+            Condition::Dry => !vanishes_when_dry,
+            Condition::Shaft => engine,
+        }
+    }
+
     /// What it measures, for reports.
     pub fn describe(self) -> &'static str {
         match self {

@@ -833,7 +833,7 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
     let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
     // the dried bed: the hidden engine effects without those that vanish when dry
     let dry_engine: Vec<EffectSpec> =
-        engine.iter().filter(|e| !library.get(&e.name).is_some_and(|x| x.vanishes_when_dry())).cloned().collect();
+        engine.iter().filter(|e| Condition::Dry.keeps(true, library.get(&e.name).is_some_and(|x| x.vanishes_when_dry()))).cloned().collect();
     // (the same runs when no hidden effect vanishes: `dry_engine` is `engine` filtered)
     let dry_runs_needed = o.dry_grains && dry_engine.len() < engine.len();
     let dry_jobs: Vec<Job> = if dry_runs_needed { o.speeds.iter().map(|&s| Job::new(dry_engine.clone(), s)).collect() } else { Vec::new() };

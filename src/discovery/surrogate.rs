@@ -115,10 +115,7 @@ fn acting_under<'a>(set: &[(&'a str, f64)], condition: Condition) -> Vec<(&'a st
         .copied()
         .filter(|(name, _)| {
             let e = reg.get(name).expect("library effect");
-            match condition {
-                Condition::Dry => !e.vanishes_when_dry(),
-                Condition::Shaft => e.kind() == crate::effects::EffectKind::Engine,
-            }
+            condition.keeps(e.kind() == crate::effects::EffectKind::Engine, e.vanishes_when_dry())
         })
         .collect()
 }
