@@ -18,7 +18,8 @@ use std::process::Command;
 use grist::discovery::fit::VerdictKind;
 use grist::discovery::measured::read_csv;
 use grist::discovery::runs::JobOptions;
-use grist::discovery::surrogate::{Extra, Outcome, confusion, format_confusion};
+use grist::discovery::measured::ExtraMeasurements;
+use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
 use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
 use grist::effects::EffectRegistry;
 use grist::scene::load_scene;
@@ -38,7 +39,7 @@ fn library() -> Vec<String> {
 fn analytic_tier_confusion_matrix() {
     let lib = library();
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
-    let rows = confusion(100, 0.03, 7, &names, false, Extra::default());
+    let rows = confusion(100, 0.03, 7, &names, false, ExtraMeasurements::default());
     println!("{}", format_confusion(&rows));
     for r in &rows {
         let n = r.draws as f64;
@@ -60,7 +61,7 @@ fn analytic_tier_confusion_matrix() {
     }
     // the same draws with the charge weighed (powers identical): density is named more often, never wrongly,
     // and with density out of the library nothing is confidently named in its place
-    let charge = Extra { weigh_charge: true, ..Extra::default() };
+    let charge = ExtraMeasurements { weigh_charge: true, ..ExtraMeasurements::default() };
     let weighed = confusion(100, 0.03, 7, &names, false, charge);
     println!("charge weighed:\n{}", format_confusion(&weighed));
     let density = |rows: &[grist::discovery::surrogate::ConfusionRow]| rows.iter().find(|r| r.truth == "density_scale").unwrap().clone();
@@ -75,15 +76,14 @@ fn analytic_tier_confusion_matrix() {
     assert_eq!(density(&removed).count(Outcome::NamedWrong), 0, "{:?}", density(&removed));
     // every separating measurement the surrogate can make (the charge; dried grains and shaft power at every
     // speed): each effect named in most draws, never a wrong name, and none with its own effect removed
-    let everything = Extra { weigh_charge: true, dry_grains: true, shaft_torque: true };
-    let all = confusion(50, 0.03, 7, &names, false, everything);
+    let all = confusion(50, 0.03, 7, &names, false, EVERYTHING);
     println!("charge, dried grains and shaft power measured:\n{}", format_confusion(&all));
     for r in all.iter().filter(|r| r.truth != "none") {
         assert!(r.count(Outcome::NamedRight) as f64 >= 0.8 * r.draws as f64, "{r:?}");
         assert!(r.value_within_25pct >= 0.9, "{r:?}");
     }
     assert!(all.iter().all(|r| r.count(Outcome::NamedWrong) == 0), "{all:?}");
-    let removed = confusion(50, 0.03, 7, &names, true, everything);
+    let removed = confusion(50, 0.03, 7, &names, true, EVERYTHING);
     println!("all measured, truth removed:\n{}", format_confusion(&removed));
     assert!(removed.iter().all(|r| r.count(Outcome::NamedWrong) == 0), "{removed:?}");
 }
@@ -106,22 +106,15 @@ fn out_dir(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery").join(name)
 }
 
-/// What the synthetic measurements hold beside the power per speed.
-#[derive(Clone, Copy)]
-struct Measure {
-    charge: bool,
-    dry: bool,
-    shaft: bool,
-}
-const POWER_ONLY: Measure = Measure { charge: false, dry: false, shaft: false };
-const WITH_CHARGE: Measure = Measure { charge: true, dry: false, shaft: false };
+const POWER_ONLY: ExtraMeasurements = ExtraMeasurements { weigh_charge: false, dry_grains: false, shaft_torque: false };
+const WITH_CHARGE: ExtraMeasurements = ExtraMeasurements { weigh_charge: true, dry_grains: false, shaft_torque: false };
 /// The charge, and at every speed the power with the grains dried and at the shaft: each separating
 /// measurement the library's entries advise that a twin can make.
-const EVERYTHING: Measure = Measure { charge: true, dry: true, shaft: true };
+const EVERYTHING: ExtraMeasurements = ExtraMeasurements { weigh_charge: true, dry_grains: true, shaft_torque: true };
 
 /// Hide `hide` in the test scene, then run `discover` on the baseline scene with `effects`; `measure`: what
 /// the synthetic measurements include.
-fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool, measure: Measure) -> Discovery {
+fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_corrected: bool, measure: ExtraMeasurements) -> Discovery {
     let scene = load_scene(&scene_path()).unwrap();
     let dir = out_dir(name);
     let hide: Vec<EffectSpec> = hide.iter().map(|(n, v)| EffectSpec { name: n.to_string(), value: *v }).collect();
@@ -135,15 +128,13 @@ fn experiment(name: &str, hide: &[(&str, f64)], effects: Option<&[&str]>, run_co
             jobs: jobs(),
             threads: Some(2),
             out_dir: dir.clone(),
-            weigh_charge: measure.charge,
-            dry_grains: measure.dry,
-            shaft_torque: measure.shaft,
+            measure,
         },
     )
     .unwrap();
     assert_eq!(read_csv(&dir.join("measured.csv")).unwrap(), measured, "measured.csv round-trips");
-    assert_eq!(measured.mass.is_some(), measure.charge);
-    let conditions = usize::from(measure.dry) + usize::from(measure.shaft);
+    assert_eq!(measured.mass.is_some(), measure.weigh_charge);
+    let conditions = usize::from(measure.dry_grains) + usize::from(measure.shaft_torque);
     assert_eq!(measured.conditions.len(), conditions * SPEEDS.len());
     let effects = effects.map(|e| e.iter().map(|s| s.to_string()).collect()).unwrap_or_else(library);
     discover(

@@ -233,20 +233,37 @@ pub struct TwinArgs {
     /// Output folder for measured.csv and truth.json.
     #[arg(long)]
     pub out: PathBuf,
-    /// Also weigh the charge: a `bed_mass_kg` row (the simulated bed times the hidden effects' mass
-    /// factors, σ 2 %), which `discover` fits as one more data point.
-    #[arg(long)]
-    pub weigh_charge: bool,
-    /// Also measure the power with the grains dried at every speed (`dry_power_w` rows): the hidden effects
-    /// that vanish when dry (liquid bridges) left out.
-    #[arg(long)]
-    pub dry_grains: bool,
-    /// Also measure the shaft power at every speed (`shaft_power_w` rows, a torque transducer): the hidden
-    /// observation effects (drive losses) left out.
-    #[arg(long)]
-    pub shaft_torque: bool,
+    #[command(flatten)]
+    pub measure: ExtraMeasurementArgs,
     #[command(flatten)]
     pub run: WorkflowRunArgs,
+}
+
+/// What `grist twin` and `grist surrogate` measure beside the power per speed.
+#[derive(clap::Args, Debug)]
+pub struct ExtraMeasurementArgs {
+    /// Also weigh the charge (the simulated bed times the hidden effects' mass factors, σ 2 %; `twin` writes a
+    /// `bed_mass_kg` row), one more data point of every fit.
+    #[arg(long)]
+    pub weigh_charge: bool,
+    /// Also measure the power with the grains dried at every speed (`twin`: `dry_power_w` rows): the hidden
+    /// effects that vanish when dry (liquid bridges) left out.
+    #[arg(long)]
+    pub dry_grains: bool,
+    /// Also measure the shaft power at every speed (`twin`: `shaft_power_w` rows; a torque transducer): the
+    /// hidden observation effects (drive losses) left out.
+    #[arg(long)]
+    pub shaft_torque: bool,
+}
+
+impl ExtraMeasurementArgs {
+    fn get(&self) -> crate::discovery::measured::ExtraMeasurements {
+        crate::discovery::measured::ExtraMeasurements {
+            weigh_charge: self.weigh_charge,
+            dry_grains: self.dry_grains,
+            shaft_torque: self.shaft_torque,
+        }
+    }
 }
 
 /// Arguments of `grist surrogate`.
@@ -266,15 +283,9 @@ pub struct SurrogateArgs {
     /// Negative control: take each hidden effect out of the library before fitting.
     #[arg(long)]
     pub remove_truth: bool,
-    /// Every draw also weighs the charge (the bed mass as one more data point).
-    #[arg(long)]
-    pub weigh_charge: bool,
-    /// Every draw also measures the power with the grains dried, at every speed.
-    #[arg(long)]
-    pub dry_grains: bool,
-    /// Every draw also measures the shaft power, at every speed.
-    #[arg(long)]
-    pub shaft_torque: bool,
+    /// What every draw measures beside the powers.
+    #[command(flatten)]
+    pub measure: ExtraMeasurementArgs,
     /// Write the matrix as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -462,9 +473,7 @@ fn twin(args: TwinArgs) -> Result<(), RunError> {
         jobs,
         threads: args.run.threads,
         out_dir: args.out.clone(),
-        weigh_charge: args.weigh_charge,
-        dry_grains: args.dry_grains,
-        shaft_torque: args.shaft_torque,
+        measure: args.measure.get(),
     };
     let m = crate::discovery::twin(&scene, &opts)?;
     println!("rev/s | synthetic power W | σ W");
@@ -488,12 +497,7 @@ fn surrogate(args: SurrogateArgs) -> Result<(), String> {
     }
     let names: Vec<&str> = lib.iter().map(|s| s.as_str()).collect();
     let t0 = std::time::Instant::now();
-    let extra = crate::discovery::surrogate::Extra {
-        weigh_charge: args.weigh_charge,
-        dry_grains: args.dry_grains,
-        shaft_torque: args.shaft_torque,
-    };
-    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth, extra);
+    let rows = crate::discovery::surrogate::confusion(args.draws, args.noise, args.seed, &names, args.remove_truth, args.measure.get());
     print!("{}", crate::discovery::surrogate::format_confusion(&rows));
     println!(
         "{} draws per truth, noise {} %, library {}{}: {:.1} s",

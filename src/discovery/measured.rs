@@ -73,6 +73,15 @@ impl Condition {
     }
 }
 
+/// What a synthetic measurement holds beside the power per speed (`grist twin`, the surrogate's draws): the
+/// weighed charge, and at every speed the power with the grains dried and at the shaft.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ExtraMeasurements {
+    pub weigh_charge: bool,
+    pub dry_grains: bool,
+    pub shaft_torque: bool,
+}
+
 /// Power measured under a [`Condition`] at one of the measured speeds.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ConditionPoint {

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use self::fit::{
     Candidate, Collinearity, ConditionObservation, MassObservation, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select,
 };
-use self::measured::{Condition, ConditionPoint, MeasuredMass, MeasuredPoint, Measurements};
+use self::measured::{Condition, ConditionPoint, ExtraMeasurements, MeasuredMass, MeasuredPoint, Measurements};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
 use self::stats::{chi2_p_value, weighted_lsq};
 use crate::effects::{EffectKind, EffectRegistry};
@@ -778,15 +778,12 @@ pub struct TwinOptions {
     pub jobs: JobOptions,
     pub threads: Option<usize>,
     pub out_dir: PathBuf,
-    /// Also weigh the charge: the simulated bed's mass times the hidden effects' mass factors, with σ =
-    /// 2 % and its own noise draw (after the speeds', so the powers do not depend on it).
-    pub weigh_charge: bool,
-    /// Also measure the power with the grains dried at every speed: the hidden engine effects that vanish
-    /// when dry left out (a run of its own only when that changes the hidden set), observation effects kept.
-    pub dry_grains: bool,
-    /// Also measure the shaft power at every speed (a torque transducer): the hidden run's power before
-    /// any observation effect.
-    pub shaft_torque: bool,
+    /// What else to measure: the charge (the simulated bed's mass times the hidden effects' mass factors,
+    /// σ 2 %); the power with the grains dried at every speed (the hidden engine effects that vanish when dry
+    /// left out — a run of its own only when that changes the hidden set — observation effects kept); the
+    /// shaft power at every speed (the hidden run's power before any observation effect). Their noise is drawn
+    /// after the speeds', in that order, so the earlier numbers do not depend on them.
+    pub measure: ExtraMeasurements,
 }
 
 /// The twin's seeded measurement noise: one stream, drawn in the order the measurements are made.
@@ -835,11 +832,11 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
     let dry_engine: Vec<EffectSpec> =
         engine.iter().filter(|e| Condition::Dry.keeps(true, library.get(&e.name).is_some_and(|x| x.vanishes_when_dry()))).cloned().collect();
     // (the same runs when no hidden effect vanishes: `dry_engine` is `engine` filtered)
-    let dry_runs_needed = o.dry_grains && dry_engine.len() < engine.len();
+    let dry_runs_needed = o.measure.dry_grains && dry_engine.len() < engine.len();
     let dry_jobs: Vec<Job> = if dry_runs_needed { o.speeds.iter().map(|&s| Job::new(dry_engine.clone(), s)).collect() } else { Vec::new() };
     let all = run_jobs(scene, &[jobs.clone(), dry_jobs].concat(), &o.jobs)?;
     let (pts, dry_pts) = all.split_at(jobs.len());
-    let dry_pts = if !o.dry_grains {
+    let dry_pts = if !o.measure.dry_grains {
         &[][..]
     } else if dry_runs_needed {
         dry_pts
@@ -857,7 +854,7 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
     // the real charge: the simulated bed times what the hidden effects do to its mass
     let true_mass_kg =
         o.hide.iter().filter(|e| library.get(&e.name).is_some_and(|x| x.scales_bed_mass())).fold(bed.bed_mass_kg, |m, e| m * e.value);
-    let mass = o.weigh_charge.then(|| {
+    let mass = o.measure.weigh_charge.then(|| {
         let sd = measured::default_mass_std_kg(true_mass_kg);
         MeasuredMass { mass_kg: noise.add(true_mass_kg, sd), std_kg: sd, std_assumed: false }
     });
@@ -866,7 +863,7 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
         let (power_w, std_w) = noise.power(crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm));
         conditions.push(ConditionPoint { condition: Condition::Dry, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
     }
-    if o.shaft_torque {
+    if o.measure.shaft_torque {
         for x in pts {
             let (power_w, std_w) = noise.power(x.power_w);
             conditions.push(ConditionPoint { condition: Condition::Shaft, rev_per_s: x.rev_per_s, power_w, std_w, std_assumed: false });
@@ -884,9 +881,9 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
         "measure_revs": o.jobs.measure_revs,
         "noise_free_power_w": pts.iter().map(|x| crate::effects::observed_power_w(&probe, &library, x.power_w, x.torque_nm)).collect::<Vec<_>>(),
         "bed_mass_kg": true_mass_kg,
-        "charge_weighed": o.weigh_charge,
-        "dry_grains_measured": o.dry_grains,
-        "shaft_torque_measured": o.shaft_torque,
+        "charge_weighed": o.measure.weigh_charge,
+        "dry_grains_measured": o.measure.dry_grains,
+        "shaft_torque_measured": o.measure.shaft_torque,
     });
     write_atomic(&o.out_dir.join("truth.json"), serde_json::to_string_pretty(&truth).expect("json").as_bytes()).map_err(RunError::Other)?;
     Ok(measured)

@@ -15,9 +15,9 @@
 //! T² (relative gap fading with speed). Rolling resistance and wall friction have the same shape here by
 //! construction: the matrix must show them as ambiguous, never as a confident wrong name.
 //!
-//! With [`Extra::weigh_charge`], every draw also weighs the charge: the drum's simulated bed
+//! With [`ExtraMeasurements::weigh_charge`], every draw also weighs the charge: the drum's simulated bed
 //! ([`BED_MASS_KG`]) times the density factor, with σ 2 % and its own noise draw after the powers' (so the
-//! power draws are the same); with [`Extra::dry_grains`] and [`Extra::shaft_torque`] it also measures the
+//! power draws are the same); with [`ExtraMeasurements::dry_grains`] and [`ExtraMeasurements::shaft_torque`] it also measures the
 //! power at every speed with the liquid bridges gone (T_cap = 0) and before the drive losses (c_cu = 0),
 //! drawn after the charge's.
 
@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::fit::{Candidate, ConditionObservation, MassObservation, Probe, Problem, VerdictKind, select};
-use super::measured::{Condition, default_mass_std_kg};
+use super::measured::{Condition, ExtraMeasurements, default_mass_std_kg};
 use crate::effects::EffectRegistry;
 
 const A_NM: f64 = 2.436;
@@ -58,14 +58,6 @@ pub fn power_w(omega: f64, set: &[(&str, f64)]) -> f64 {
     let p = t_f * omega + cc * omega.powi(3) + t_cap * omega;
     let t = p / omega;
     p + c * t * t
-}
-
-/// What each draw measures beside the power per speed.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Extra {
-    pub weigh_charge: bool,
-    pub dry_grains: bool,
-    pub shaft_torque: bool,
 }
 
 /// The surrogate's problem: the library's candidates with analytic "probe runs", the weighed charge and
@@ -170,7 +162,7 @@ pub const TRUTHS: [(&str, f64); 7] = [
 /// Run `draws` noise draws per truth (relative measurement noise `noise_rel`, seeded) against `library`;
 /// with `remove_truth`, each truth's own effect is taken out of the library (the negative control: any
 /// `named` verdict is then a confident wrong name); `extra`: what each draw measures beside the powers.
-pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool, extra: Extra) -> Vec<ConfusionRow> {
+pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remove_truth: bool, extra: ExtraMeasurements) -> Vec<ConfusionRow> {
     let reg = EffectRegistry::default();
     TRUTHS
         .iter()
