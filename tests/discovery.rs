@@ -175,12 +175,15 @@ fn twin_experiments_on_the_test_scene() {
         let d = experiment(effect, &[(effect, value)], None, true, EVERYTHING);
         let got = fitted(&d, effect);
         let after = d.mean_abs_rel_error_corrected.unwrap_or(f64::NAN);
+        let same_bed = d.mean_abs_rel_error_corrected_same_bed.unwrap_or(f64::NAN);
         summary.push(format!(
-            "{effect}={value}: {:?} {:?}, fitted {got:.4}, mean |rel err| {:.1} % -> {:.1} %",
+            "{effect}={value}: {:?} {:?}, fitted {got:.4}, mean |rel err| {:.1} % -> {:.1} % (bed change removed {:.1} %; new bed {:.1} %)",
             d.verdict.kind,
             d.verdict.models,
             100.0 * d.mean_abs_rel_error_baseline,
-            100.0 * after
+            100.0 * after,
+            100.0 * same_bed,
+            100.0 * d.mean_abs_bed_change.unwrap_or(f64::NAN)
         ));
         println!("{}", summary.last().unwrap());
         // with every separating measurement, named: the hidden effect alone
@@ -189,11 +192,20 @@ fn twin_experiments_on_the_test_scene() {
         let off = EffectRegistry::default().get(effect).unwrap().param().off;
         assert!((got - value).abs() <= 0.25 * (value - off).abs(), "{effect}: fitted {got}, hidden {value}");
         // The corrected run uses a new bed: its error includes bed-to-bed noise (~10 % at 1 rev). Wall
-        // friction's whole effect here is ~−23 %, so only an improvement is required of it (measured:
-        // 22.6 % → 15.0 % with the previous engine, not halved; 18.8 % → 7.6 % with the current one; see the
-        // README); every other effect must halve the error.
+        // friction's whole effect here is ~−19 %, so only an improvement is required of it (measured:
+        // 18.6 % → 10.6 %, not halved; with the new bed's change removed 12.5 %, so what is left is the fitted
+        // value's noise — 0.262 for 0.15, the probes' run noise at 1.27–1.58 rev/s a large part of the effect — and
+        // not the bed; see the README); every other effect must halve the error.
         let factor = if effect == "wall_friction" { 1.0 } else { 0.5 };
         assert!(after <= factor * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
+        // the baseline ran on the corrected run's bed too, and the row's bed-removed error is its definition
+        for r in &d.table {
+            let nb = r.baseline_new_bed_w.expect("baseline on the new bed");
+            let same_bed = (r.baseline_w + (r.corrected_w - nb) - r.measured_w) / r.measured_w;
+            assert!((r.rel_error_corrected_same_bed.unwrap() - same_bed).abs() < 1e-12, "{effect}: {r:?}");
+        }
+        // a new bed of the slice changes the baseline by a few per cent (4.0 % measured), not by the effects' gaps
+        assert!(d.mean_abs_bed_change.is_some_and(|b| b < 0.1), "{effect}: bed change {:?}", d.mean_abs_bed_change);
         assert!(out_dir(effect).join("corrected.ron").exists() && out_dir(effect).join("power.svg").exists());
         // the corrected scene is a valid scene with the chosen (first-named) effect at its fitted value
         let corrected = load_scene(&out_dir(effect).join("corrected.ron")).unwrap();

@@ -147,6 +147,15 @@ pub struct CorrectedRow {
     pub corrected_w: f64,
     pub rel_error_baseline: f64,
     pub rel_error_corrected: f64,
+    /// The baseline (no effect) on the corrected run's new bed \[W\]: with `baseline_w`, how much a new
+    /// bed alone changes the power. None in results saved before it was run.
+    #[serde(default)]
+    pub baseline_new_bed_w: Option<f64>,
+    /// The corrected run with the bed change removed, `baseline_w + (corrected_w − baseline_new_bed_w)`
+    /// (the correction's change measured on the new bed, added to the baseline's bed), against the
+    /// measurement.
+    #[serde(default)]
+    pub rel_error_corrected_same_bed: Option<f64>,
 }
 
 /// The full result, saved as `discovery.json`.
@@ -166,6 +175,12 @@ pub struct Discovery {
     pub table: Vec<CorrectedRow>,
     pub mean_abs_rel_error_baseline: f64,
     pub mean_abs_rel_error_corrected: Option<f64>,
+    /// Mean |rel. error| of the corrected run with the bed change removed ([`CorrectedRow`]).
+    #[serde(default)]
+    pub mean_abs_rel_error_corrected_same_bed: Option<f64>,
+    /// Mean |baseline on the new bed / baseline − 1|: the bed-to-bed variation of the simulated power.
+    #[serde(default)]
+    pub mean_abs_bed_change: Option<f64>,
     pub simulations_run: usize,
     pub simulations_cached: usize,
     pub wall_time_s: f64,
@@ -656,6 +671,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     let mean_base =
         o.measured.points.iter().zip(base).map(|(m, b)| ((b.observed_power_w - m.power_w) / m.power_w).abs()).sum::<f64>() / n as f64;
     let mut mean_corr = None;
+    let (mut mean_same_bed, mut bed_change) = (None, None);
     let mut corrected_seed = None;
     let mut sims_run = points.len() - cached;
     let mut sims_cached = cached;
@@ -669,13 +685,18 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         say(p, &format!("\n6. wrote {} (effects {}; seed {seed})", path.display(), describe_effects(&corrected_effects)));
         if o.run_corrected {
             ensure_bed(&corrected, &o.jobs, o.threads)?;
-            let cjobs: Vec<Job> = speeds.iter().map(|&s| Job::new(corrected_effects.clone(), s)).collect();
+            // The corrected model at every speed, then the baseline on the same new bed: a new bed alone
+            // changes the power (packing, mass), and the corrected run's error holds that change too.
+            let mut cjobs: Vec<Job> = speeds.iter().map(|&s| Job::new(corrected_effects.clone(), s)).collect();
+            cjobs.extend(speeds.iter().map(|&s| Job::new(vec![], s)));
             let cp = run_jobs(&with_effects(&corrected, &[]), &cjobs, &o.jobs)?;
             sims_cached += cp.iter().filter(|x| x.from_cache).count();
             sims_run += cp.iter().filter(|x| !x.from_cache).count();
+            let (cp, new_bed) = cp.split_at(n);
             // observation effects of the corrected scene apply to its shaft power
-            for ((m, b), c) in o.measured.points.iter().zip(base).zip(&cp) {
+            for (((m, b), c), nb) in o.measured.points.iter().zip(base).zip(cp).zip(new_bed) {
                 let corr = crate::effects::observed_power_w(&corrected, &library, c.power_w, c.torque_nm);
+                let same_bed = b.observed_power_w + (corr - nb.observed_power_w);
                 table.push(CorrectedRow {
                     rev_per_s: m.rev_per_s,
                     measured_w: m.power_w,
@@ -683,25 +704,44 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                     corrected_w: corr,
                     rel_error_baseline: (b.observed_power_w - m.power_w) / m.power_w,
                     rel_error_corrected: (corr - m.power_w) / m.power_w,
+                    baseline_new_bed_w: Some(nb.observed_power_w),
+                    rel_error_corrected_same_bed: Some((same_bed - m.power_w) / m.power_w),
                 });
             }
-            mean_corr = Some(table.iter().map(|r| r.rel_error_corrected.abs()).sum::<f64>() / n as f64);
-            say(p, "   speed | measured | baseline | corrected | rel. error baseline | rel. error corrected");
+            let mean = |f: &dyn Fn(&CorrectedRow) -> f64| table.iter().map(|r| f(r).abs()).sum::<f64>() / n as f64;
+            mean_corr = Some(mean(&|r| r.rel_error_corrected));
+            mean_same_bed = Some(mean(&|r| r.rel_error_corrected_same_bed.expect("set above")));
+            bed_change = Some(mean(&|r| r.baseline_new_bed_w.expect("set above") / r.baseline_w - 1.0));
+            say(
+                p,
+                "   speed | measured | baseline | corrected | rel. error baseline | rel. error corrected | baseline, new bed | corrected, bed change removed",
+            );
             for r in &table {
                 say(
                     p,
                     &format!(
-                        "   {:5.2} | {:8.2} | {:8.2} | {:9.2} | {:+18.1} % | {:+19.1} %",
+                        "   {:5.2} | {:8.2} | {:8.2} | {:9.2} | {:+18.1} % | {:+19.1} % | {:17.2} | {:+27.1} %",
                         r.rev_per_s,
                         r.measured_w,
                         r.baseline_w,
                         r.corrected_w,
                         r.rel_error_baseline * 100.0,
-                        r.rel_error_corrected * 100.0
+                        r.rel_error_corrected * 100.0,
+                        r.baseline_new_bed_w.expect("set above"),
+                        r.rel_error_corrected_same_bed.expect("set above") * 100.0
                     ),
                 );
             }
             say(p, &format!("   mean |rel. error|: baseline {:.1} % → corrected {:.1} %", mean_base * 100.0, mean_corr.unwrap() * 100.0));
+            say(
+                p,
+                &format!(
+                    "   the new bed alone changes the baseline by {:.1} % (mean |Δ|); with that change removed (baseline + the \
+                     correction's change on the new bed) the corrected error is {:.1} %",
+                    bed_change.unwrap() * 100.0,
+                    mean_same_bed.unwrap() * 100.0
+                ),
+            );
         }
     } else {
         say(p, &format!("\n6. nothing to add (verdict {:?}); mean |rel. error| of the baseline {:.1} %", verdict.kind, mean_base * 100.0));
@@ -720,6 +760,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         table,
         mean_abs_rel_error_baseline: mean_base,
         mean_abs_rel_error_corrected: mean_corr,
+        mean_abs_rel_error_corrected_same_bed: mean_same_bed,
+        mean_abs_bed_change: bed_change,
         simulations_run: sims_run,
         simulations_cached: sims_cached,
         wall_time_s: started.elapsed().as_secs_f64(),
