@@ -80,23 +80,25 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // In chunks side by side (serial, this was a stretch in which the other thread waited), each listing
     // the entries it made new, in order.
     const ENTRY_CHUNK: usize = 1024;
-    let renewed: Vec<Vec<u32>> = (pc.pair.par_chunks(ENTRY_CHUNK), pc.touch.par_chunks_mut(ENTRY_CHUNK), pc.contact.par_chunks_mut(ENTRY_CHUNK))
-        .into_par_iter()
-        .enumerate()
-        .map(|(chunk, (pairs, touch, contact))| {
-            let mut out = Vec::new();
-            for (k, ((pair, touch), contact)) in pairs.iter().zip(touch.iter_mut()).zip(contact.iter_mut()).enumerate() {
-                if touch.is_real() {
-                    *touch = Touch::Existing;
-                } else if let Some((normal, overlap_m)) = touching(pair) {
-                    *touch = Touch::New;
-                    *contact = PairPoint { normal, overlap_m };
-                    out.push((chunk * ENTRY_CHUNK + k) as u32);
+    let renew = |pair: &Vec<[u32; 2]>, touch: &mut Vec<Touch>, contact: &mut Vec<PairPoint>| -> Vec<Vec<u32>> {
+        (pair.par_chunks(ENTRY_CHUNK), touch.par_chunks_mut(ENTRY_CHUNK), contact.par_chunks_mut(ENTRY_CHUNK))
+            .into_par_iter()
+            .enumerate()
+            .map(|(chunk, (pairs, touch, contact))| {
+                let mut out = Vec::new();
+                for (k, ((pair, touch), contact)) in pairs.iter().zip(touch.iter_mut()).zip(contact.iter_mut()).enumerate() {
+                    if touch.is_real() {
+                        *touch = Touch::Existing;
+                    } else if let Some((normal, overlap_m)) = touching(pair) {
+                        *touch = Touch::New;
+                        *contact = PairPoint { normal, overlap_m };
+                        out.push((chunk * ENTRY_CHUNK + k) as u32);
+                    }
                 }
-            }
-            out
-        })
-        .collect();
+                out
+            })
+            .collect()
+    };
     let entries_before = pc.len();
     // Invariant: every change of the list comes with its remap (`remap_pair_contacts`), and a restored
     // state sets `of_slot` with the list; a mismatch would make the zip below skip slots silently.
@@ -107,19 +109,27 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // too (64 B each) beside the growing entries set a large run's peak memory. The append loop computes
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
-    let fresh: Vec<Vec<u32>> = (list.pairs.par_chunks(FRESH_CHUNK), pc.of_slot.par_chunks(FRESH_CHUNK))
-        .into_par_iter()
-        .enumerate()
-        .map(|(chunk, (pairs, of_slot))| {
-            let mut out = Vec::new();
-            for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                if e == NO_ENTRY && touching(pair).is_some() {
-                    out.push((chunk * FRESH_CHUNK + k) as u32);
+    let scan_fresh = |of_slot: &Vec<u32>| -> Vec<Vec<u32>> {
+        (list.pairs.par_chunks(FRESH_CHUNK), of_slot.par_chunks(FRESH_CHUNK))
+            .into_par_iter()
+            .enumerate()
+            .map(|(chunk, (pairs, of_slot))| {
+                let mut out = Vec::new();
+                for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
+                    if e == NO_ENTRY && touching(pair).is_some() {
+                        out.push((chunk * FRESH_CHUNK + k) as u32);
+                    }
                 }
-            }
-            out
-        })
-        .collect();
+                out
+            })
+            .collect()
+    };
+    // The two scans read and write disjoint arrays (the fresh scan reads only the slots without an entry):
+    // side by side, a thread done with its share of one takes tasks of the other instead of waiting.
+    let (renewed, fresh) = {
+        let (pair, touch, contact, of_slot) = (&pc.pair, &mut pc.touch, &mut pc.contact, &pc.of_slot);
+        rayon::join(|| renew(pair, touch, contact), || scan_fresh(of_slot))
+    };
     pc.reserve(fresh.iter().map(Vec::len).sum());
     for slot in fresh.into_iter().flatten() {
         let pair = list.pairs[slot as usize];

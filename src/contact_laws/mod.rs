@@ -394,79 +394,89 @@ pub fn apply_contact_law<L: ContactLaw>(
     // independent loop whose square roots and divisions overlap), then the law on each. Computing the
     // geometry inside the law's long dependent chain cost ~25 µs a drum step more.
     const GEOM_BLOCK: usize = 16;
-    let worst_pair = (
-        pc.pair.par_chunks(GEOM_BLOCK),
-        pc.touch.par_chunks_mut(GEOM_BLOCK),
-        pc.contact.par_chunks_mut(GEOM_BLOCK),
-        hist.pair.par_chunks_mut(GEOM_BLOCK),
-        pc.out.par_chunks_mut(GEOM_BLOCK),
-    )
-        .into_par_iter()
-        .enumerate()
-        // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
-        // to take, instead of the caller running both halves (2-thread drum bench 6.41–7.05 M
-        // particle-steps/s against 5.45–6.56 M).
-        .with_min_len(256 / GEOM_BLOCK)
-        .map(|(block, (pairs, touch, cps, hs, outs))| {
-            let mut prev = [None; GEOM_BLOCK];
-            for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
-                if touch[k] != Touch::None {
-                    let now;
-                    (now, prev[k]) = pair_point(c, pair[0] as usize, pair[1] as usize, cp, touch[k]);
-                    *cp = now;
+    let (hist_pair, hist_wall) = (&mut hist.pair, &mut hist.wall);
+    let wc = &mut *wc;
+    // The pair and wall passes write disjoint arrays: side by side, a thread that finishes its share of the
+    // pair pass takes wall contacts instead of waiting for the pair pass's last task.
+    let pair_pass = || {
+        (
+            pc.pair.par_chunks(GEOM_BLOCK),
+            pc.touch.par_chunks_mut(GEOM_BLOCK),
+            pc.contact.par_chunks_mut(GEOM_BLOCK),
+            hist_pair.par_chunks_mut(GEOM_BLOCK),
+            pc.out.par_chunks_mut(GEOM_BLOCK),
+        )
+            .into_par_iter()
+            .enumerate()
+            // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
+            // to take, instead of the caller running both halves (2-thread drum bench 6.41–7.05 M
+            // particle-steps/s against 5.45–6.56 M).
+            .with_min_len(256 / GEOM_BLOCK)
+            .map(|(block, (pairs, touch, cps, hs, outs))| {
+                let mut prev = [None; GEOM_BLOCK];
+                for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
+                    if touch[k] != Touch::None {
+                        let now;
+                        (now, prev[k]) = pair_point(c, pair[0] as usize, pair[1] as usize, cp, touch[k]);
+                        *cp = now;
+                    }
                 }
-            }
-            let mut worst = (f64::NEG_INFINITY, usize::MAX, false);
-            for (k, (((pair, touch), cp), (h, out))) in pairs.iter().zip(touch.iter_mut()).zip(cps.iter()).zip(hs.iter_mut().zip(outs.iter_mut())).enumerate() {
+                let mut worst = (f64::NEG_INFINITY, usize::MAX, false);
+                for (k, (((pair, touch), cp), (h, out))) in
+                    pairs.iter().zip(touch.iter_mut()).zip(cps.iter()).zip(hs.iter_mut().zip(outs.iter_mut())).enumerate()
+                {
+                    if *touch == Touch::None {
+                        continue;
+                    }
+                    let (i, j) = (pair[0] as usize, pair[1] as usize);
+                    let g = pair_geom(c, i, j, cp, prev[k], dt);
+                    match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
+                        LawOutcome::Keep { force2, moment2 } => {
+                            *out = SlotForce { force2, torque1: (g.point - c.pos[i]).cross(-force2) - moment2 };
+                            worst = worse(worst, (cp.overlap_m / c.radius[i].min(c.radius[j]), block * GEOM_BLOCK + k, false));
+                        }
+                        LawOutcome::Erase => {
+                            *touch = Touch::None;
+                            *h = L::History::default();
+                            *out = SlotForce::default();
+                        }
+                    }
+                }
+                worst
+            })
+            .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse)
+    };
+    let wall_pass = || {
+        (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, hist_wall, &mut wc.force, &mut wc.moment, &mut wc.point)
+            .into_par_iter()
+            .enumerate()
+            // tasks of 32 contacts: the drum has ~180 wall contacts a step, which 256 had left to one thread
+            .with_min_len(32)
+            .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| {
                 if *touch == Touch::None {
-                    continue;
+                    return None;
                 }
-                let (i, j) = (pair[0] as usize, pair[1] as usize);
-                let g = pair_geom(c, i, j, cp, prev[k], dt);
-                match L::compute(p, &pair_info(m, c, i, j), &g, h, dt) {
+                let part = part as usize;
+                let g = wall_geom(c, &walls, *w, part, cp, *touch, dt);
+                match L::compute(p, &wall_info(m, &walls, c, *w, part), &g, h, dt) {
                     LawOutcome::Keep { force2, moment2 } => {
-                        *out = SlotForce { force2, torque1: (g.point - c.pos[i]).cross(-force2) - moment2 };
-                        worst = worse(worst, (cp.overlap_m / c.radius[i].min(c.radius[j]), block * GEOM_BLOCK + k, false));
+                        *f = force2;
+                        *mom = moment2;
+                        *point = g.point;
+                        Some((cp.overlap_m / c.radius[part], k, true))
                     }
                     LawOutcome::Erase => {
                         *touch = Touch::None;
+                        *f = DVec3::ZERO;
+                        *mom = DVec3::ZERO;
                         *h = L::History::default();
-                        *out = SlotForce::default();
+                        None
                     }
                 }
-            }
-            worst
-        })
-        .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse);
-    let wc = &mut *wc;
-    let worst_wall = (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, &mut hist.wall, &mut wc.force, &mut wc.moment, &mut wc.point)
-        .into_par_iter()
-        .enumerate()
-        // tasks of 32 contacts: the drum has ~180 wall contacts a step, which 256 had left to one thread
-        .with_min_len(32)
-        .filter_map(|(k, (&part, w, touch, cp, h, f, mom, point))| {
-            if *touch == Touch::None {
-                return None;
-            }
-            let part = part as usize;
-            let g = wall_geom(c, &walls, *w, part, cp, *touch, dt);
-            match L::compute(p, &wall_info(m, &walls, c, *w, part), &g, h, dt) {
-                LawOutcome::Keep { force2, moment2 } => {
-                    *f = force2;
-                    *mom = moment2;
-                    *point = g.point;
-                    Some((cp.overlap_m / c.radius[part], k, true))
-                }
-                LawOutcome::Erase => {
-                    *touch = Touch::None;
-                    *f = DVec3::ZERO;
-                    *mom = DVec3::ZERO;
-                    *h = L::History::default();
-                    None
-                }
-            }
-        })
-        .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse);
+            })
+            .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse)
+    };
+    let (worst_pair, worst_wall) = rayon::join(pair_pass, wall_pass);
     let worst = worse(worst_pair, worst_wall);
     health.note_overlap(worst, &pc.pair, &wc.particle, &wc.wall, c);
     if !worst.0.is_finite() && worst.0 != f64::NEG_INFINITY {
