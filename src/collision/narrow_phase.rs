@@ -80,7 +80,7 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // In chunks side by side (serial, this was a stretch in which the other thread waited), each listing
     // the entries it made new, in order.
     const ENTRY_CHUNK: usize = 1024;
-    let renew = |pair: &Vec<[u32; 2]>, touch: &mut Vec<Touch>, contact: &mut Vec<PairPoint>| -> Vec<Vec<u32>> {
+    let renew = |pair: &[[u32; 2]], touch: &mut [Touch], contact: &mut [PairPoint]| -> Vec<Vec<u32>> {
         (pair.par_chunks(ENTRY_CHUNK), touch.par_chunks_mut(ENTRY_CHUNK), contact.par_chunks_mut(ENTRY_CHUNK))
             .into_par_iter()
             .enumerate()
@@ -109,7 +109,7 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     // too (64 B each) beside the growing entries set a large run's peak memory. The append loop computes
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
-    let scan_fresh = |of_slot: &Vec<u32>| -> Vec<Vec<u32>> {
+    let scan_fresh = |of_slot: &[u32]| -> Vec<Vec<u32>> {
         (list.pairs.par_chunks(FRESH_CHUNK), of_slot.par_chunks(FRESH_CHUNK))
             .into_par_iter()
             .enumerate()

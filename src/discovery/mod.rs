@@ -28,7 +28,7 @@ use self::fit::{
 };
 use self::measured::{Condition, ConditionPoint, ExtraMeasurements, MeasuredMass, MeasuredPoint, Measurements};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
-use self::stats::{chi2_p_value, weighted_lsq};
+use self::stats::{chi2_p_value, mean_abs, weighted_lsq};
 use crate::effects::{EffectKind, EffectRegistry};
 use crate::protocol::RunError;
 use crate::protocol::report::write_atomic;
@@ -389,7 +389,7 @@ fn residuals(measured: &[MeasuredPoint], base: &[SimPoint], sigma: &[f64]) -> Re
     };
     let reading = format!(
         "the simulation {sign}estimates the measurement by {:.1} % on average; the relative gap is {trend} (slope {:+.3} per rev/s, z = {:+.1}); best trend model: {}",
-        100.0 * rel.iter().map(|r| r.abs()).sum::<f64>() / n as f64,
+        100.0 * mean_abs(&rel),
         slope,
         slope_z,
         trends[0].model
@@ -668,8 +668,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         .unwrap_or_default();
     std::fs::create_dir_all(&o.out_dir).map_err(|e| RunError::Other(format!("cannot create {}: {e}", o.out_dir.display())))?;
     let mut table = Vec::new();
-    let mean_base =
-        o.measured.points.iter().zip(base).map(|(m, b)| ((b.observed_power_w - m.power_w) / m.power_w).abs()).sum::<f64>() / n as f64;
+    let rel_base: Vec<f64> = o.measured.points.iter().zip(base).map(|(m, b)| (b.observed_power_w - m.power_w) / m.power_w).collect();
+    let mean_base = mean_abs(&rel_base);
     let mut mean_corr = None;
     let (mut mean_same_bed, mut bed_change) = (None, None);
     let mut corrected_seed = None;
@@ -686,17 +686,24 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         if o.run_corrected {
             ensure_bed(&corrected, &o.jobs, o.threads)?;
             // The corrected model at every speed, then the baseline on the same new bed: a new bed alone
-            // changes the power (packing, mass), and the corrected run's error holds that change too.
+            // changes the power (its packing, and a different chaotic trajectory), and the corrected run's
+            // error holds that change too.
             let mut cjobs: Vec<Job> = speeds.iter().map(|&s| Job::new(corrected_effects.clone(), s)).collect();
             cjobs.extend(speeds.iter().map(|&s| Job::new(vec![], s)));
             let cp = run_jobs(&with_effects(&corrected, &[]), &cjobs, &o.jobs)?;
             sims_cached += cp.iter().filter(|x| x.from_cache).count();
             sims_run += cp.iter().filter(|x| !x.from_cache).count();
             let (cp, new_bed) = cp.split_at(n);
+            // per speed: the new bed's baseline, its change of the baseline, the bed-removed error
+            let (mut new_bed_w, mut rel_bed, mut rel_same_bed) = (Vec::new(), Vec::new(), Vec::new());
             // observation effects of the corrected scene apply to its shaft power
             for (((m, b), c), nb) in o.measured.points.iter().zip(base).zip(cp).zip(new_bed) {
                 let corr = crate::effects::observed_power_w(&corrected, &library, c.power_w, c.torque_nm);
                 let same_bed = b.observed_power_w + (corr - nb.observed_power_w);
+                let rel_same = (same_bed - m.power_w) / m.power_w;
+                new_bed_w.push(nb.observed_power_w);
+                rel_bed.push(nb.observed_power_w / b.observed_power_w - 1.0);
+                rel_same_bed.push(rel_same);
                 table.push(CorrectedRow {
                     rev_per_s: m.rev_per_s,
                     measured_w: m.power_w,
@@ -705,18 +712,17 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                     rel_error_baseline: (b.observed_power_w - m.power_w) / m.power_w,
                     rel_error_corrected: (corr - m.power_w) / m.power_w,
                     baseline_new_bed_w: Some(nb.observed_power_w),
-                    rel_error_corrected_same_bed: Some((same_bed - m.power_w) / m.power_w),
+                    rel_error_corrected_same_bed: Some(rel_same),
                 });
             }
-            let mean = |f: &dyn Fn(&CorrectedRow) -> f64| table.iter().map(|r| f(r).abs()).sum::<f64>() / n as f64;
-            mean_corr = Some(mean(&|r| r.rel_error_corrected));
-            mean_same_bed = Some(mean(&|r| r.rel_error_corrected_same_bed.expect("set above")));
-            bed_change = Some(mean(&|r| r.baseline_new_bed_w.expect("set above") / r.baseline_w - 1.0));
+            mean_corr = Some(mean_abs(&table.iter().map(|r| r.rel_error_corrected).collect::<Vec<_>>()));
+            mean_same_bed = Some(mean_abs(&rel_same_bed));
+            bed_change = Some(mean_abs(&rel_bed));
             say(
                 p,
                 "   speed | measured | baseline | corrected | rel. error baseline | rel. error corrected | baseline, new bed | corrected, bed change removed",
             );
-            for r in &table {
+            for ((r, nb), same_bed) in table.iter().zip(&new_bed_w).zip(&rel_same_bed) {
                 say(
                     p,
                     &format!(
@@ -727,8 +733,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                         r.corrected_w,
                         r.rel_error_baseline * 100.0,
                         r.rel_error_corrected * 100.0,
-                        r.baseline_new_bed_w.expect("set above"),
-                        r.rel_error_corrected_same_bed.expect("set above") * 100.0
+                        nb,
+                        same_bed * 100.0
                     ),
                 );
             }

@@ -119,6 +119,11 @@ pub fn golden_min(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, iters: usize
     0.5 * (lo + hi)
 }
 
+/// Mean of |x| (NaN for no values).
+pub fn mean_abs(x: &[f64]) -> f64 {
+    x.iter().map(|v| v.abs()).sum::<f64>() / x.len() as f64
+}
+
 /// Cosine of the angle between two vectors (0 if either is zero).
 pub fn cosine(a: &[f64], b: &[f64]) -> f64 {
     let ab: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
@@ -130,6 +135,12 @@ pub fn cosine(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mean_abs_averages_magnitudes() {
+        assert_eq!(mean_abs(&[1.0, -3.0, 0.5, -0.5]), 1.25);
+        assert!(mean_abs(&[]).is_nan());
+    }
 
     #[test]
     fn chi2_tail_matches_known_quantiles() {
