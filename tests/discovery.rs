@@ -191,13 +191,10 @@ fn twin_experiments_on_the_test_scene() {
         // within 25 % of the effect's size |θ − θ_off| (the same as 25 % of θ for effects that are off at 0)
         let off = EffectRegistry::default().get(effect).unwrap().param().off;
         assert!((got - value).abs() <= 0.25 * (value - off).abs(), "{effect}: fitted {got}, hidden {value}");
-        // The corrected run uses a new bed: its error includes bed-to-bed noise (~10 % at 1 rev). Wall
-        // friction's whole effect here is ~−19 %, so only an improvement is required of it (measured:
-        // 18.6 % → 10.6 %, not halved; with the new bed's change removed 12.5 %, so what is left is the fitted
-        // value's noise — 0.262 for 0.15, the probes' run noise at 1.27–1.58 rev/s a large part of the effect — and
-        // not the bed; see the README); every other effect must halve the error.
-        let factor = if effect == "wall_friction" { 1.0 } else { 0.5 };
-        assert!(after <= factor * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
+        // every effect must halve the error. (Wall friction did not, 18.6 % → 10.6 %, before step 5 checked
+        // the named model at its fitted value: its response bends sharply between the probes at μ_w = 0.4 and
+        // 0.1, the interpolation put 0.262 where the runs say 0.15, and the check's probe refutes it.)
+        assert!(after <= 0.5 * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
         // the baseline ran on the corrected run's bed too, and the row's bed-removed error is its definition
         for r in &d.table {
             let nb = r.baseline_new_bed_w.expect("baseline on the new bed");

@@ -1,10 +1,13 @@
 //! Steps 4–5 of the workflow: effect signatures as interpolated response curves, bounded fits of every
 //! single candidate and every pair, scores (χ², AICc, leave-one-speed-out), and the verdict.
 //!
-//! No simulation runs here: each engine effect's response ΔP_i(θ) at speed i is a monotone cubic through
-//! the baseline (θ_off, 0) and three probe runs: θ_off + (θ_ref − θ_off)/3, θ_ref and θ_far, the end of the
-//! physical range away from θ_off — so every value in the range is interpolated, never extrapolated. Effects in a pair add (ΔP_a + ΔP_b): interactions are neglected and the corrected run
-//! checks the sum. Observation effects are applied last, to the predicted shaft power.
+//! No simulation runs inside a fit: each engine effect's response ΔP_i(θ) at speed i is a monotone cubic
+//! through the baseline (θ_off, 0) and three probe runs: θ_off + (θ_ref − θ_off)/3, θ_ref and θ_far, the end
+//! of the physical range away from θ_off — so every value in the range is interpolated, never extrapolated.
+//! Effects in a pair add (ΔP_a + ΔP_b). Observation effects are applied last, to the predicted shaft power.
+//! After the verdict, [`select_refined`] checks the named models with a probe at their fitted values (a
+//! bounded number of runs, through a closure): a refuted single effect gains a node, a refuted pair (its
+//! effects interact) is never the answer.
 
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +52,10 @@ impl From<EffectKind> for EffectKindTag {
         }
     }
 }
+
+/// Interpolation nodes of a signature at most: θ_off, the three probes of step 4 and up to
+/// [`REFINE_ROUNDS`] + 1 refinement probes (a chosen pair refines each of its effects once a round).
+pub const MAX_NODES: usize = 8;
 
 /// One probe run of an engine effect.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -95,13 +102,13 @@ impl Candidate {
         }
     }
 
-    /// The interpolation nodes sorted by θ: (θ, probe index or −1 for θ_off), and how many (≤ 4; no
-    /// allocation: this runs millions of times per fit).
-    fn nodes(&self) -> ([(f64, i8); 4], usize) {
-        let mut v = [(0.0, -1i8); 4];
+    /// The interpolation nodes sorted by θ: (θ, probe index or −1 for θ_off), and how many (≤
+    /// [`MAX_NODES`]; no allocation: this runs millions of times per fit).
+    fn nodes(&self) -> ([(f64, i8); MAX_NODES], usize) {
+        let mut v = [(0.0, -1i8); MAX_NODES];
         v[0] = (self.off, -1);
         let mut m = 1;
-        for (k, p) in self.probes.iter().take(3).enumerate() {
+        for (k, p) in self.probes.iter().take(MAX_NODES - 1).enumerate() {
             // insertion sort
             let mut j = m;
             while j > 0 && v[j - 1].0 > p.value {
@@ -112,6 +119,11 @@ impl Candidate {
             m += 1;
         }
         (v, m)
+    }
+
+    /// The distance from θ to the nearest interpolation node (θ_off or a probe).
+    pub fn distance_to_nearest_node(&self, theta: f64) -> f64 {
+        self.probes.iter().map(|p| p.value).chain([self.off]).map(|x| (x - theta).abs()).fold(f64::INFINITY, f64::min)
     }
 
     /// The segment of the nodes holding θ (clamped to the ends) and θ's position in it, t ∈ [0, 1].
@@ -130,7 +142,7 @@ impl Candidate {
         if m < 2 {
             return 0.0;
         }
-        let (mut x, mut y, mut d) = ([0.0; 4], [0.0; 4], [0.0; 3]);
+        let (mut x, mut y, mut d) = ([0.0; MAX_NODES], [0.0; MAX_NODES], [0.0; MAX_NODES - 1]);
         for k in 0..m {
             x[k] = nodes[k].0;
             y[k] = if nodes[k].1 >= 0 { self.probes[nodes[k].1 as usize].delta_w[i] } else { 0.0 };
@@ -168,7 +180,7 @@ impl Candidate {
         if m < 2 {
             return 0.0;
         }
-        let mut x = [0.0; 4];
+        let mut x = [0.0; MAX_NODES];
         for k in 0..m {
             x[k] = nodes[k].0;
         }
@@ -232,6 +244,9 @@ pub struct Problem {
     pub mass: Option<MassObservation>,
     /// Power measured under other conditions (dried grains, shaft torque).
     pub conditions: Vec<ConditionObservation>,
+    /// Pairs (labels `a+b`) whose joint probe run refuted the sum of their signatures (step 5's checks):
+    /// never the answer.
+    pub non_additive: Vec<String>,
 }
 
 impl Problem {
@@ -569,6 +584,10 @@ pub struct ModelScore {
     /// ([`Problem::signature_resolved`]); a pair that is not is never the answer ([`decide`]).
     #[serde(default = "resolved_default")]
     pub resolved: bool,
+    /// False for a pair whose joint probe run refuted the sum of its signatures ([`select_refined`]); a
+    /// pair that is not additive is never the answer ([`decide`]).
+    #[serde(default = "resolved_default")]
+    pub additive: bool,
 }
 
 fn resolved_default() -> bool {
@@ -639,6 +658,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
     } else {
         idx.iter().map(|&c| pb.candidates[c].name.clone()).collect::<Vec<_>>().join("+")
     };
+    let additive = !pb.non_additive.contains(&label);
     ModelScore {
         label,
         effects,
@@ -652,6 +672,7 @@ pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
         predicted_bed_mass_kg: pb.predict_mass_kg(&set),
         predicted_condition_w: pb.predict_conditions(&set),
         resolved: set.iter().all(|&(c, v)| pb.signature_resolved(c, v)),
+        additive,
         predicted_w: pred,
     }
 }
@@ -821,7 +842,8 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     // plus noise (its probe noise, added to the σ of the points it acts on, lowers χ² without changing a
     // prediction): not a candidate answer. Single effects stay, resolved or not, so that the best account of
     // the data is never replaced by a worse one.
-    let mut ranked: Vec<&ModelScore> = scores[1..].iter().filter(|m| m.aicc.is_finite() && (m.effects.len() < 2 || m.resolved)).collect();
+    let mut ranked: Vec<&ModelScore> =
+        scores[1..].iter().filter(|m| m.aicc.is_finite() && (m.effects.len() < 2 || (m.resolved && m.additive))).collect();
     ranked.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
     let Some(best) = ranked.first().copied() else {
         return Verdict { kind: VerdictKind::None, models: vec![], reason: "no candidate could be fitted".into(), advice: None };
@@ -887,7 +909,7 @@ pub fn decide(pb: &Problem, scores: &[ModelScore]) -> Verdict {
     // since five such pairs are tried) means one effect is not the whole story.
     let better_pair = scores[1..]
         .iter()
-        .filter(|m| m.effects.len() == 2 && consistent(m) && interior(m) && m.resolved)
+        .filter(|m| m.effects.len() == 2 && consistent(m) && interior(m) && m.resolved && m.additive)
         .filter(|m| {
             let superset = m.effects.iter().any(|e| e.name == best.effects[0].name);
             m.chi2 < best.chi2 - if superset { LRT_1PCT } else { LRT_5PCT }
@@ -955,6 +977,149 @@ pub fn select(pb: &Problem) -> (Vec<ModelScore>, Verdict) {
     (scores, v)
 }
 
+/// Rounds of signature checks at most (step 5): each round probes the models the verdict names at their
+/// fitted values and refits where a probe refutes the interpolation.
+pub const REFINE_ROUNDS: usize = 3;
+
+/// A check of a named model at its fitted values: one probe run per speed with the model's engine effects
+/// at those values (common random numbers, as every probe).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SignatureCheck {
+    /// 1 for the first round.
+    pub round: usize,
+    /// The model checked (`a` or `a+b`).
+    pub model: String,
+    /// (candidate index, probed value): the fitted values to 4 significant digits, the values
+    /// `corrected.ron` would get; engine effects only (observation effects need no run).
+    pub set: Vec<(usize, f64)>,
+    /// The probed effects' names, in `set` order.
+    pub effects: Vec<String>,
+    /// The probe's change of the power per speed \[W\], and the signatures' (interpolated, summed) \[W\].
+    pub measured_delta_w: Vec<f64>,
+    pub interpolated_delta_w: Vec<f64>,
+    /// Σ (measured − interpolated)²/σ² over the speeds (σ: the probe run's noise and the interpolated
+    /// probes' noise in quadrature), and its p-value for one degree of freedom per speed.
+    pub chi2: f64,
+    pub p_value: f64,
+    /// p ≥ 0.05: the interpolation holds at the fitted values and nothing changes. Otherwise a single
+    /// effect's probe becomes a node of its signature; a pair is marked not additive.
+    pub confirmed: bool,
+}
+
+/// The checks a verdict asks for in round `round`: each model it names, at its fitted values, unless
+/// already measured there. A single engine effect is checked when its value lies farther than its own σ
+/// (and than 1 % of its range) from every node — between nodes the signature is an interpolation, and where
+/// the response bends sharply (wall friction near its lower bound) it can be far off while the fit looks
+/// good; a value whose σ is not finite (χ² flat: the data do not fix it) is not checked. A pair of engine
+/// effects is checked once: it adds the two signatures, and the effects may interact. Observation effects
+/// need no run. Each candidate is checked once a round, at the first named model's value.
+pub fn checks_wanted(pb: &Problem, models: &[ModelScore], verdict: &Verdict, round: usize) -> Vec<SignatureCheck> {
+    if !matches!(verdict.kind, VerdictKind::Named | VerdictKind::Ambiguous | VerdictKind::Partial) {
+        return Vec::new();
+    }
+    let mut wanted: Vec<SignatureCheck> = Vec::new();
+    for label in &verdict.models {
+        let Some(m) = models.iter().find(|m| &m.label == label) else { continue };
+        let mut set = Vec::new();
+        let mut far = false;
+        for e in &m.effects {
+            let Some(c) = pb.candidates.iter().position(|c| c.name == e.name) else { continue };
+            let cand = &pb.candidates[c];
+            if cand.kind != EffectKindTag::Engine {
+                continue;
+            }
+            let value = super::stats::round_sig(e.value, 4);
+            far |= e.std.is_finite() && cand.distance_to_nearest_node(value) > e.std.max(0.01 * (cand.max - cand.min));
+            set.push((c, value));
+        }
+        let check = match set.len() {
+            1 => far && pb.candidates[set[0].0].probes.len() + 1 < MAX_NODES,
+            2 => !pb.non_additive.contains(label),
+            _ => false,
+        };
+        if !check || wanted.iter().any(|w| w.set.iter().any(|(c, _)| set.iter().any(|(d, _)| c == d))) {
+            continue;
+        }
+        wanted.push(SignatureCheck {
+            round,
+            model: m.label.clone(),
+            effects: set.iter().map(|&(c, _)| pb.candidates[c].name.clone()).collect(),
+            set,
+            measured_delta_w: Vec::new(),
+            interpolated_delta_w: Vec::new(),
+            chi2: f64::NAN,
+            p_value: f64::NAN,
+            confirmed: false,
+        });
+    }
+    wanted
+}
+
+impl Problem {
+    /// Compare a probe run of `check.set` with the interpolated signatures there (fills in the check's
+    /// measured and interpolated changes, χ², p and verdict).
+    pub fn judge_check(&self, check: &mut SignatureCheck, probe: &Probe) {
+        let n = self.n();
+        check.measured_delta_w = probe.delta_w.clone();
+        check.interpolated_delta_w = (0..n).map(|i| check.set.iter().map(|&(c, v)| self.candidates[c].delta_w(i, v)).sum()).collect();
+        check.chi2 = (0..n)
+            .map(|i| {
+                let var = probe.run_std_w.get(i).copied().unwrap_or(0.0).powi(2)
+                    + check.set.iter().map(|&(c, v)| self.candidates[c].probe_noise(i, v).powi(2)).sum::<f64>();
+                let d = check.measured_delta_w[i] - check.interpolated_delta_w[i];
+                if var > 0.0 {
+                    d * d / var
+                } else if d.abs() > 1e-12 * (1.0 + check.measured_delta_w[i].abs()) {
+                    f64::INFINITY
+                } else {
+                    0.0
+                }
+            })
+            .sum();
+        check.p_value = chi2_p_value(check.chi2, n);
+        check.confirmed = check.p_value >= P_CONSISTENT;
+    }
+}
+
+/// Step 5 with its checks: [`select`], then up to [`REFINE_ROUNDS`] rounds in which `probe_at` runs the
+/// checks [`checks_wanted`] asks for (one [`Probe`] per check, in order: DEM runs in the workflow, the
+/// analytic response in the surrogate tier). A confirmed check changes nothing; a refuted single effect's
+/// probe becomes a node of its signature, a refuted pair is marked not additive (never the answer:
+/// [`decide`]), and the models are refitted. Stops when a round refutes nothing. Returns the final scores
+/// and verdict, and every check in order.
+pub fn select_refined<E>(
+    pb: &mut Problem,
+    mut probe_at: impl FnMut(&Problem, &[SignatureCheck]) -> Result<Vec<Probe>, E>,
+) -> Result<(Vec<ModelScore>, Verdict, Vec<SignatureCheck>), E> {
+    let (mut models, mut verdict) = select(pb);
+    let mut done = Vec::new();
+    for round in 1..=REFINE_ROUNDS {
+        let mut checks = checks_wanted(pb, &models, &verdict, round);
+        if checks.is_empty() {
+            break;
+        }
+        let probes = probe_at(pb, &checks)?;
+        assert_eq!(probes.len(), checks.len(), "one probe per check");
+        let mut refuted = false;
+        for (check, probe) in checks.iter_mut().zip(probes) {
+            pb.judge_check(check, &probe);
+            if !check.confirmed {
+                refuted = true;
+                match check.set[..] {
+                    [(c, _)] => pb.candidates[c].probes.push(Probe { value: check.set[0].1, ..probe }),
+                    _ => pb.non_additive.push(check.model.clone()),
+                }
+            }
+        }
+        done.extend(checks);
+        if !refuted {
+            break;
+        }
+        (models, verdict) = select(pb);
+    }
+    Ok((models, verdict, done))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -992,7 +1157,123 @@ mod tests {
             candidates: vec![a, b],
             mass,
             conditions: Vec::new(),
+            non_additive: Vec::new(),
         }
+    }
+
+    /// Speeds' baseline power of the check tests \[W\].
+    const BASE_W: [f64; 5] = [1.0, 1.3, 2.3, 3.1, 4.3];
+
+    /// A wall-friction-like response: nearly flat from θ_off = 0.84 down to 0.2, then a sharp knee to the
+    /// range's end at 0.1 (ΔP as a fraction of −0.2·baseline).
+    fn knee(theta: f64) -> f64 {
+        0.1 * (0.84 - theta) / 0.74 + 0.9 * ((0.2 - theta) / 0.1).max(0.0)
+    }
+
+    fn knee_probe(theta: f64) -> Probe {
+        Probe {
+            value: theta,
+            delta_w: BASE_W.iter().map(|b| -0.2 * b * knee(theta)).collect(),
+            delta_std_w: vec![0.0; 5],
+            run_std_w: BASE_W.iter().map(|b| 0.005 * b).collect(),
+        }
+    }
+
+    /// One knee-shaped engine effect probed at step 4's three values, and data with it at `truth`.
+    fn knee_problem(truth: f64) -> Problem {
+        let param = EffectParam { name: "mu_w", unit: "-", min: 0.1, max: 0.9, off: 0.84, reference: 0.4 };
+        let mut c = Candidate::new("knee", EffectKind::Engine, param, "a tilting plate");
+        c.probes = c.probe_values().into_iter().map(knee_probe).collect();
+        let measured_w: Vec<f64> = BASE_W.iter().zip(&knee_probe(truth).delta_w).map(|(b, d)| b + d).collect();
+        let sigma: Vec<f64> = measured_w.iter().map(|m| 0.01 * m).collect();
+        Problem {
+            omega_rad_per_s: vec![3.0, 4.0, 6.0, 8.0, 10.0],
+            measured_w,
+            meas_std_w: sigma.clone(),
+            base_std_w: vec![0.0; 5],
+            sigma_w: sigma,
+            baseline_w: BASE_W.to_vec(),
+            candidates: vec![c],
+            mass: None,
+            conditions: Vec::new(),
+            non_additive: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_check_refutes_a_bent_interpolation_and_the_refit_finds_the_value() {
+        let truth = 0.15;
+        let mut pb = knee_problem(truth);
+        let (models, _) = select(&pb);
+        let before = models.iter().find(|m| m.label == "knee").unwrap().effects[0].value;
+        // the interpolation between the probes at 0.4 and 0.1 is nearly straight: it puts the value far off
+        assert!((before - truth).abs() > 0.05, "before the checks: {before}");
+        let (models, verdict, checks) =
+            select_refined(&mut pb, |_, checks| Ok::<_, ()>(checks.iter().map(|ch| knee_probe(ch.set[0].1)).collect())).unwrap();
+        let after = models.iter().find(|m| m.label == "knee").unwrap().effects[0].value;
+        assert!(!checks[0].confirmed && checks[0].round == 1 && checks[0].chi2 > 100.0, "{:?}", checks[0]);
+        assert_eq!(pb.candidates[0].probes.len(), 3 + checks.iter().filter(|c| !c.confirmed).count(), "a refuted probe is a node");
+        assert!((after - truth).abs() <= 0.1 * truth, "after {} checks: {after} for {truth}", checks.len());
+        assert!(checks.len() <= REFINE_ROUNDS);
+        assert_eq!((verdict.kind, verdict.models), (VerdictKind::Named, vec!["knee".to_string()]));
+    }
+
+    #[test]
+    fn a_confirmed_check_changes_nothing() {
+        // the probe returns the interpolation itself (within its noise): the fit and verdict stay as they are
+        let mut pb = knee_problem(0.15);
+        let (models0, verdict0) = select(&pb);
+        let (models, verdict, checks) = select_refined(&mut pb, |pb, checks| {
+            Ok::<_, ()>(
+                checks
+                    .iter()
+                    .map(|ch| {
+                        let (c, v) = ch.set[0];
+                        let mut p = knee_probe(v);
+                        p.delta_w = (0..5).map(|i| pb.candidates[c].delta_w(i, v) + 0.5 * p.run_std_w[i]).collect();
+                        p
+                    })
+                    .collect(),
+            )
+        })
+        .unwrap();
+        assert_eq!(checks.len(), 1);
+        // half the probe run's σ off at each speed, against σ_run ⊕ σ_interp = √2 σ_run: χ² = 5 · 0.25/2
+        assert!(checks[0].confirmed && (checks[0].chi2 - 0.625).abs() < 1e-9, "{:?}", checks[0]);
+        assert_eq!((models, verdict), (models0, verdict0));
+        assert_eq!(pb.candidates[0].probes.len(), 3);
+    }
+
+    #[test]
+    fn a_pair_whose_effects_do_not_add_is_not_the_answer() {
+        // the data hold both look-alike effects' shapes at once plus a mass that only one of them explains,
+        // so the pair fits best; its joint probe shows the two cancel (ΔP = 0): not additive
+        let base = [10.0, 14.0, 22.0, 31.0, 38.0];
+        let measured: Vec<f64> = base.iter().enumerate().map(|(i, b)| b * (1.3 + 0.02 * i as f64)).collect();
+        let heavy = Some(MassObservation { measured_kg: 4.8, std_kg: 0.08, baseline_kg: 4.0 });
+        let mut pb = look_alikes(measured, heavy);
+        for c in &mut pb.candidates {
+            for p in &mut c.probes {
+                p.run_std_w = vec![0.05; 5];
+            }
+        }
+        let (_, v0) = select(&pb);
+        let pair = "shape+density".to_string();
+        assert!(v0.models.contains(&pair), "the pair is the answer without the check: {v0:?}");
+        let (models, verdict, checks) = select_refined(&mut pb, |_, checks| {
+            Ok::<_, ()>(
+                checks
+                    .iter()
+                    .map(|ch| Probe { value: ch.set[0].1, delta_w: vec![0.0; 5], delta_std_w: vec![0.0; 5], run_std_w: vec![0.05; 5] })
+                    .collect(),
+            )
+        })
+        .unwrap();
+        let check = checks.iter().find(|c| c.model == pair).expect("the pair was checked");
+        assert!(!check.confirmed && check.set.len() == 2, "{check:?}");
+        assert_eq!(pb.non_additive, vec![pair.clone()]);
+        assert!(!models.iter().find(|m| m.label == pair).unwrap().additive);
+        assert!(!verdict.models.contains(&pair), "{verdict:?}");
     }
 
     #[test]
@@ -1039,6 +1320,7 @@ mod tests {
             predicted_bed_mass_kg: Some(8.0),
             predicted_condition_w: Vec::new(),
             resolved: true,
+            additive: true,
         };
         // the 3-rev twin of density_scale = 2.0 with the charge weighed: the single fits (p = 0.27), the pair
         // with a small second effect is 0.5 AICc ahead and lowers χ² by 5.5, less than the 1 % likelihood-ratio step

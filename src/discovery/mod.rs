@@ -24,11 +24,12 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use self::fit::{
-    Candidate, Collinearity, ConditionObservation, MassObservation, ModelScore, Probe, Problem, Verdict, VerdictKind, collinearity, select,
+    Candidate, Collinearity, ConditionObservation, MassObservation, ModelScore, Probe, Problem, SignatureCheck, Verdict, VerdictKind,
+    collinearity, select_refined,
 };
 use self::measured::{Condition, ConditionPoint, ExtraMeasurements, MeasuredMass, MeasuredPoint, Measurements};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
-use self::stats::{chi2_p_value, mean_abs, weighted_lsq};
+use self::stats::{chi2_p_value, mean_abs, round_sig, weighted_lsq};
 use crate::effects::{EffectKind, EffectRegistry};
 use crate::protocol::RunError;
 use crate::protocol::report::write_atomic;
@@ -169,6 +170,10 @@ pub struct Discovery {
     pub collinearity: Vec<Collinearity>,
     pub models: Vec<ModelScore>,
     pub verdict: Verdict,
+    /// Step 5's checks of the named models at their fitted values, in order (a refuted single's probe is
+    /// also in its candidate's probes). Empty in results saved before the checks existed.
+    #[serde(default)]
+    pub checks: Vec<SignatureCheck>,
     /// The effects written into `corrected.ron` (empty when nothing was named).
     pub corrected_effects: Vec<EffectSpec>,
     pub corrected_seed: Option<u64>,
@@ -468,22 +473,25 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     let floored = |p: &SimPoint| SimPoint { std_err_w: p.std_err_w.max(rel_rep * p.power_w.abs()), ..p.clone() };
     let base_points: Vec<SimPoint> = points[..n].iter().map(floored).collect();
     let base = &base_points[..];
+    // a probe's signature: its change of the power from the baseline's, per speed
+    let probe = |value: f64, pr: &[SimPoint]| {
+        let delta: Vec<f64> = pr.iter().zip(base).map(|(a, b)| a.power_w - b.power_w).collect();
+        let dstd: Vec<f64> = pr
+            .iter()
+            .zip(base)
+            .map(|(a, b)| {
+                let d: Vec<f64> = a.batch_means_w.iter().zip(&b.batch_means_w).map(|(x, y)| x - y).collect();
+                stats::standard_error(&d)
+            })
+            .collect();
+        let run_std = pr.iter().map(|x| floored(x).std_err_w).collect();
+        Probe { value, delta_w: delta, delta_std_w: dstd, run_std_w: run_std }
+    };
     let mut k = 2 * n;
     for c in candidates.iter_mut() {
         for v in c.probe_values() {
-            let pr = &points[k..k + n];
+            c.probes.push(probe(v, &points[k..k + n]));
             k += n;
-            let delta: Vec<f64> = pr.iter().zip(base).map(|(a, b)| a.power_w - b.power_w).collect();
-            let dstd: Vec<f64> = pr
-                .iter()
-                .zip(base)
-                .map(|(a, b)| {
-                    let d: Vec<f64> = a.batch_means_w.iter().zip(&b.batch_means_w).map(|(x, y)| x - y).collect();
-                    stats::standard_error(&d)
-                })
-                .collect();
-            let run_std = pr.iter().map(|x| floored(x).std_err_w).collect();
-            c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: dstd, run_std_w: run_std });
         }
     }
 
@@ -591,6 +599,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             .iter()
             .map(|c| ConditionObservation { condition: c.condition, speed: speed_of(c), measured_w: c.power_w, meas_std_w: c.std_w })
             .collect(),
+        non_additive: Vec::new(),
     };
     if let (Some(m), Some(z)) = (pb.mass, pb.mass_z(&[])) {
         say(
@@ -618,7 +627,49 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             ),
         );
     }
-    let (models, verdict) = select(&pb);
+    let (mut sims_run, mut sims_cached) = (points.len() - cached, cached);
+    // step 5, checked: what the verdict names is probed at its fitted values, refitted where that refutes it
+    let mut pb = pb;
+    let (models, verdict, checks) = select_refined(&mut pb, |_, checks| {
+        if checks[0].round == 1 {
+            say(p, "\n5. signatures checked at the fitted values (a probe run of each named model; ΔP in W)");
+        }
+        let rjobs: Vec<Job> = checks
+            .iter()
+            .flat_map(|ch| {
+                let effects: Vec<EffectSpec> =
+                    ch.effects.iter().zip(&ch.set).map(|(name, &(_, value))| EffectSpec { name: name.clone(), value }).collect();
+                speeds.iter().map(move |&s| Job::new(effects.clone(), s))
+            })
+            .collect();
+        let rp = run_jobs(scene, &rjobs, &o.jobs)?;
+        sims_cached += rp.iter().filter(|x| x.from_cache).count();
+        sims_run += rp.iter().filter(|x| !x.from_cache).count();
+        Ok::<_, RunError>(rp.chunks(n).map(|pr| probe(f64::NAN, pr)).collect())
+    })?;
+    for ch in &checks {
+        let show = |v: &[f64]| v.iter().map(|d| format!("{d:+.2}")).collect::<Vec<_>>().join(" ");
+        let values = ch.effects.iter().zip(&ch.set).map(|(e, (_, v))| format!("{e} = {v}")).collect::<Vec<_>>().join(", ");
+        let outcome = match (ch.confirmed, ch.set.len()) {
+            (true, _) => "confirmed: the interpolation holds",
+            (false, 1) => "refuted: the probe becomes a node of the signature, refit",
+            (false, _) => "refuted: the effects do not add at these values, the pair is not an answer, refit",
+        };
+        say(
+            p,
+            &format!(
+                "   round {}: {values}: measured {} against interpolated {}, χ² = {:.1} (p = {:.3}) — {outcome}",
+                ch.round,
+                show(&ch.measured_delta_w),
+                show(&ch.interpolated_delta_w),
+                ch.chi2,
+                ch.p_value
+            ),
+        );
+    }
+    for (c, cand) in candidates.iter_mut().enumerate() {
+        cand.probes = pb.candidates[c].probes.clone();
+    }
     say(p, "\n5. fits (best AICc first)");
     let mut order: Vec<&ModelScore> = models.iter().collect();
     order.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
@@ -634,7 +685,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
             p,
             &format!(
                 "   {:<40} | {} | {:.2} | {:.3} | {:.1} | {:.2} | {:.1} %",
-                format!("{}{}", m.label, if m.resolved { "" } else { "*" }),
+                format!("{}{}{}", m.label, if m.resolved { "" } else { "*" }, if m.additive { "" } else { "†" }),
                 vals,
                 m.chi2,
                 m.p_value,
@@ -646,6 +697,9 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
     if models.iter().any(|m| !m.resolved) {
         say(p, "   (*: an effect's fitted change is within the noise of its runs — not a candidate answer)");
+    }
+    if models.iter().any(|m| !m.additive) {
+        say(p, "   (†: its joint probe run refuted the sum of its signatures — not a candidate answer)");
     }
     say(p, &format!("\nverdict: {:?} {}", verdict.kind, verdict.models.join(" | ")));
     say(p, &format!("   {}", verdict.reason));
@@ -673,8 +727,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     let mut mean_corr = None;
     let (mut mean_same_bed, mut bed_change) = (None, None);
     let mut corrected_seed = None;
-    let mut sims_run = points.len() - cached;
-    let mut sims_cached = cached;
     if !corrected_effects.is_empty() {
         let seed = o.corrected_seed.unwrap_or(scene.file.seed + 1);
         corrected_seed = Some(seed);
@@ -761,6 +813,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         collinearity: col,
         models,
         verdict,
+        checks,
         corrected_effects,
         corrected_seed,
         table,
@@ -791,13 +844,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     Ok(d)
 }
 
-fn round_sig(v: f64, digits: i32) -> f64 {
-    if v == 0.0 || !v.is_finite() {
-        return v;
-    }
-    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
-    (v * scale).round() / scale
-}
 
 fn describe_effects(e: &[EffectSpec]) -> String {
     e.iter().map(|x| format!("{} = {}", x.name, x.value)).collect::<Vec<_>>().join(", ")

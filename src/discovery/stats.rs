@@ -119,6 +119,15 @@ pub fn golden_min(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, iters: usize
     0.5 * (lo + hi)
 }
 
+/// `v` to `digits` significant digits (the fitted values written into scenes and probed).
+pub fn round_sig(v: f64, digits: i32) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
 /// Mean of |x| (NaN for no values).
 pub fn mean_abs(x: &[f64]) -> f64 {
     x.iter().map(|v| v.abs()).sum::<f64>() / x.len() as f64

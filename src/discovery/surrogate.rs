@@ -1,5 +1,5 @@
 //! The fast analytic tier: a cheap surrogate of power vs speed with the effects' signatures, used to
-//! exercise steps 2–5 (residuals, signatures, fit, verdict) over hundreds of noise draws in seconds and
+//! exercise steps 2–5 (residuals, signatures, fit with its refinement probes, verdict) over hundreds of noise draws in seconds and
 //! report the confusion matrix truth × verdict.
 //!
 //! Surrogate shaft power (a Coulomb-friction torque plus a collisional term, the two mechanisms of a
@@ -26,7 +26,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fit::{Candidate, ConditionObservation, MassObservation, Probe, Problem, VerdictKind, select};
+use super::fit::{Candidate, ConditionObservation, MassObservation, Probe, Problem, SignatureCheck, VerdictKind, select_refined};
 use super::measured::{Condition, ExtraMeasurements, default_mass_std_kg};
 use crate::effects::EffectRegistry;
 
@@ -80,8 +80,7 @@ pub fn problem(
             c.scales_bed_mass = e.scales_bed_mass();
             c.vanishes_when_dry = e.vanishes_when_dry();
             for v in c.probe_values() {
-                let delta: Vec<f64> = omega.iter().zip(&base).map(|(&w, b)| power_w(w, &[(e.name(), v)]) - b).collect();
-                c.probes.push(Probe { value: v, delta_w: delta, delta_std_w: vec![0.0; SPEEDS.len()], run_std_w: vec![0.0; SPEEDS.len()] });
+                c.probes.push(analytic_probe(&[(e.name(), v)]));
             }
             c
         })
@@ -97,7 +96,16 @@ pub fn problem(
         candidates,
         mass,
         conditions,
+        non_additive: Vec::new(),
     }
+}
+
+/// The surrogate's "probe run" of the effects `set` (names and values): their exact change of the power,
+/// noiseless. `value` is the first effect's (the node a single effect's probe becomes).
+fn analytic_probe(set: &[(&str, f64)]) -> Probe {
+    let omega = SPEEDS.map(|f| 2.0 * std::f64::consts::PI * f);
+    let delta_w = omega.iter().map(|&w| power_w(w, set) - power_w(w, &[])).collect();
+    Probe { value: set[0].1, delta_w, delta_std_w: vec![0.0; SPEEDS.len()], run_std_w: vec![0.0; SPEEDS.len()] }
 }
 
 /// The effects of `set` that act under `condition` (the surrogate's dried bed and shaft power).
@@ -202,8 +210,15 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                             });
                         }
                     }
-                    let pb = problem(meas, sigma, &lib, mass, conditions);
-                    let (models, v) = select(&pb);
+                    let mut pb = problem(meas, sigma, &lib, mass, conditions);
+                    let refine = |pb: &Problem, checks: &[SignatureCheck]| {
+                        let probes = checks.iter().map(|ch| {
+                            let set: Vec<(&str, f64)> = ch.set.iter().map(|&(c, v)| (pb.candidates[c].name.as_str(), v)).collect();
+                            analytic_probe(&set)
+                        });
+                        Ok::<_, std::convert::Infallible>(probes.collect())
+                    };
+                    let Ok((models, v, _)) = select_refined(&mut pb, refine);
                     let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
                     let first = v.models.first().map(|s| s.as_str()).unwrap_or("");
                     let outcome = match v.kind {
