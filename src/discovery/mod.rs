@@ -631,9 +631,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     // step 5, checked: what the verdict names is probed at its fitted values, refitted where that refutes it
     let mut pb = pb;
     let (models, verdict, checks) = select_refined(&mut pb, |_, checks| {
-        if checks[0].round == 1 {
-            say(p, "\n5. signatures checked at the fitted values (a probe run of each named model; ΔP in W)");
-        }
         let rjobs: Vec<Job> = checks
             .iter()
             .flat_map(|ch| {
@@ -645,8 +642,12 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         let rp = run_jobs(scene, &rjobs, &o.jobs)?;
         sims_cached += rp.iter().filter(|x| x.from_cache).count();
         sims_run += rp.iter().filter(|x| !x.from_cache).count();
+        // (a probe's `value` is set by select_refined when it becomes a node)
         Ok::<_, RunError>(rp.chunks(n).map(|pr| probe(f64::NAN, pr)).collect())
     })?;
+    if !checks.is_empty() {
+        say(p, "\n5. signatures checked at the fitted values (a probe run of each named model; ΔP in W)");
+    }
     for ch in &checks {
         let show = |v: &[f64]| v.iter().map(|d| format!("{d:+.2}")).collect::<Vec<_>>().join(" ");
         let values = ch.effects.iter().zip(&ch.set).map(|(e, (_, v))| format!("{e} = {v}")).collect::<Vec<_>>().join(", ");
@@ -843,7 +844,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     );
     Ok(d)
 }
-
 
 fn describe_effects(e: &[EffectSpec]) -> String {
     e.iter().map(|x| format!("{} = {}", x.name, x.value)).collect::<Vec<_>>().join(", ")
