@@ -1147,14 +1147,25 @@ mod tests {
         b.scales_bed_mass = true;
         b.probes = probe([1.25, 1.75, 2.5], 1.0, 1.0);
         let sigma: Vec<f64> = measured_w.iter().map(|m| 0.03 * m + 0.05).collect();
+        five_speeds(measured_w, sigma, base, vec![a, b], mass)
+    }
+
+    /// A problem at five speeds (3–10 rad/s) with noise-free baseline runs and σ = the measurement's.
+    fn five_speeds(
+        measured_w: Vec<f64>,
+        sigma: Vec<f64>,
+        baseline_w: Vec<f64>,
+        candidates: Vec<Candidate>,
+        mass: Option<MassObservation>,
+    ) -> Problem {
         Problem {
             omega_rad_per_s: vec![3.0, 4.0, 6.0, 8.0, 10.0],
             measured_w,
             meas_std_w: sigma.clone(),
             base_std_w: vec![0.0; 5],
             sigma_w: sigma,
-            baseline_w: base,
-            candidates: vec![a, b],
+            baseline_w,
+            candidates,
             mass,
             conditions: Vec::new(),
             non_additive: Vec::new(),
@@ -1186,18 +1197,7 @@ mod tests {
         c.probes = c.probe_values().into_iter().map(knee_probe).collect();
         let measured_w: Vec<f64> = BASE_W.iter().zip(&knee_probe(truth).delta_w).map(|(b, d)| b + d).collect();
         let sigma: Vec<f64> = measured_w.iter().map(|m| 0.01 * m).collect();
-        Problem {
-            omega_rad_per_s: vec![3.0, 4.0, 6.0, 8.0, 10.0],
-            measured_w,
-            meas_std_w: sigma.clone(),
-            base_std_w: vec![0.0; 5],
-            sigma_w: sigma,
-            baseline_w: BASE_W.to_vec(),
-            candidates: vec![c],
-            mass: None,
-            conditions: Vec::new(),
-            non_additive: Vec::new(),
-        }
+        five_speeds(measured_w, sigma, BASE_W.to_vec(), vec![c], None)
     }
 
     #[test]
