@@ -53,8 +53,8 @@ impl From<EffectKind> for EffectKindTag {
     }
 }
 
-/// Interpolation nodes of a signature at most: θ_off, the three probes of step 4 and up to
-/// [`REFINE_ROUNDS`] + 1 refinement probes (a chosen pair refines each of its effects once a round).
+/// Interpolation nodes of a signature at most: θ_off, the three probes of step 4 and the probes of refuted
+/// checks (at most one per candidate and round, [`REFINE_ROUNDS`] rounds), with one to spare.
 pub const MAX_NODES: usize = 8;
 
 /// One probe run of an engine effect.
@@ -998,8 +998,11 @@ pub struct SignatureCheck {
     pub measured_delta_w: Vec<f64>,
     pub interpolated_delta_w: Vec<f64>,
     /// Σ (measured − interpolated)²/σ² over the speeds (σ: the probe run's noise and the interpolated
-    /// probes' noise in quadrature), and its p-value for one degree of freedom per speed.
+    /// probes' noise in quadrature), and its p-value for one degree of freedom per speed (infinite χ²,
+    /// saved as null: a noise-free probe that misses the interpolation, as in the analytic tier).
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub chi2: f64,
+    #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub p_value: f64,
     /// p ≥ 0.05: the interpolation holds at the fitted values and nothing changes. Otherwise a single
     /// effect's probe becomes a node of its signature; a pair is marked not additive.
