@@ -195,6 +195,10 @@ fn twin_experiments_on_the_test_scene() {
         // the named model at its fitted value: its response bends sharply between the probes at μ_w = 0.4 and
         // 0.1, the interpolation put 0.262 where the runs say 0.15, and the check's probe refutes it.)
         assert!(after <= 0.5 * d.mean_abs_rel_error_baseline, "{effect}: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
+        if effect == "wall_friction" {
+            // the mechanism: the first check refutes the interpolation, the last confirms the refitted value
+            assert!(d.checks.first().is_some_and(|c| !c.confirmed) && d.checks.last().is_some_and(|c| c.confirmed), "{:?}", d.checks);
+        }
         // the baseline ran on the corrected run's bed too, and the row's bed-removed error is its definition
         for r in &d.table {
             let nb = r.baseline_new_bed_w.expect("baseline on the new bed");

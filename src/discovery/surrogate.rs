@@ -1,6 +1,7 @@
 //! The fast analytic tier: a cheap surrogate of power vs speed with the effects' signatures, used to
-//! exercise steps 2–5 (residuals, signatures, fit with its refinement probes, verdict) over hundreds of noise draws in seconds and
-//! report the confusion matrix truth × verdict.
+//! exercise steps 2–5 (residuals, signatures, fit, verdict, and step 5's checks at the fitted values with the
+//! surrogate's exact response) over hundreds of noise draws in seconds and report the confusion matrix
+//! truth × verdict.
 //!
 //! Surrogate shaft power (a Coulomb-friction torque plus a collisional term, the two mechanisms of a
 //! paddle mixer):
@@ -211,14 +212,14 @@ pub fn confusion(draws: usize, noise_rel: f64, seed: u64, library: &[&str], remo
                         }
                     }
                     let mut pb = problem(meas, sigma, &lib, mass, conditions);
-                    let refine = |pb: &Problem, checks: &[SignatureCheck]| {
+                    let probe_at = |pb: &Problem, checks: &[SignatureCheck]| {
                         let probes = checks.iter().map(|ch| {
                             let set: Vec<(&str, f64)> = ch.set.iter().map(|&(c, v)| (pb.candidates[c].name.as_str(), v)).collect();
                             analytic_probe(&set)
                         });
                         Ok::<_, std::convert::Infallible>(probes.collect())
                     };
-                    let Ok((models, v, _)) = select_refined(&mut pb, refine);
+                    let Ok((models, v, _)) = select_refined(&mut pb, probe_at);
                     let has = |label: &str| truth != "none" && label.split('+').any(|x| x == truth);
                     let first = v.models.first().map(|s| s.as_str()).unwrap_or("");
                     let outcome = match v.kind {
