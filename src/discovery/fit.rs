@@ -977,6 +977,10 @@ pub fn select(pb: &Problem) -> (Vec<ModelScore>, Verdict) {
     (scores, v)
 }
 
+/// A check's interpolation error moves the fit's χ² by at most this much and is immaterial (Δχ² = 1: one σ
+/// of a fitted value).
+pub const MATERIAL_FIT_CHI2: f64 = 1.0;
+
 /// Rounds of signature checks at most (step 5): each round probes the models the verdict names at their
 /// fitted values and refits where a probe refutes the interpolation.
 pub const REFINE_ROUNDS: usize = 3;
@@ -1004,8 +1008,13 @@ pub struct SignatureCheck {
     pub chi2: f64,
     #[serde(with = "crate::discovery::stats::non_finite_as_null")]
     pub p_value: f64,
-    /// p ≥ 0.05: the interpolation holds at the fitted values and nothing changes. Otherwise a single
-    /// effect's probe becomes a node of its signature; a pair is marked not additive.
+    /// Σ (measured − interpolated)²/σ_i² with the fit's σ (measurement ⊕ baseline run): how much the
+    /// interpolation's error would move the fit's χ².
+    #[serde(default)]
+    pub fit_chi2: f64,
+    /// The interpolation holds at the fitted values — p ≥ 0.05, or its error is immaterial to the fit
+    /// (`fit_chi2` ≤ 1: less than the Δχ² of one σ of a fitted value) — and nothing changes. Otherwise a
+    /// single effect's probe becomes a node of its signature; a pair is marked not additive.
     pub confirmed: bool,
 }
 
@@ -1052,6 +1061,7 @@ pub fn checks_wanted(pb: &Problem, models: &[ModelScore], verdict: &Verdict, rou
             interpolated_delta_w: Vec::new(),
             chi2: f64::NAN,
             p_value: f64::NAN,
+            fit_chi2: f64::NAN,
             confirmed: false,
         });
     }
@@ -1080,7 +1090,10 @@ impl Problem {
             })
             .sum();
         check.p_value = chi2_p_value(check.chi2, n);
-        check.confirmed = check.p_value >= P_CONSISTENT;
+        check.fit_chi2 = (0..n).map(|i| ((check.measured_delta_w[i] - check.interpolated_delta_w[i]) / self.sigma_w[i]).powi(2)).sum();
+        // A refutation must be significant against the probes' noise and material to the fit: with exact
+        // probes (the analytic tier) every interpolation error is significant, most are far below the data's σ.
+        check.confirmed = check.p_value >= P_CONSISTENT || check.fit_chi2 <= MATERIAL_FIT_CHI2;
     }
 }
 

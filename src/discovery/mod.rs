@@ -659,12 +659,13 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         say(
             p,
             &format!(
-                "   round {}: {values}: measured {} against interpolated {}, χ² = {:.1} (p = {:.3}) — {outcome}",
+                "   round {}: {values}: measured {} against interpolated {}, χ² = {:.1} (p = {:.3}; {:.1} in the fit's σ) — {outcome}",
                 ch.round,
                 show(&ch.measured_delta_w),
                 show(&ch.interpolated_delta_w),
                 ch.chi2,
-                ch.p_value
+                ch.p_value,
+                ch.fit_chi2
             ),
         );
     }
