@@ -1261,6 +1261,31 @@ mod tests {
     }
 
     #[test]
+    fn an_exact_probe_off_by_far_less_than_the_data_sigma_confirms() {
+        // noise-free probes (χ² infinite for any error), 1 % of the measurement's σ off: immaterial to the fit
+        let mut pb = knee_problem(0.15);
+        for p in &mut pb.candidates[0].probes {
+            p.run_std_w = vec![0.0; 5];
+        }
+        let (models0, verdict0) = select(&pb);
+        let (models, verdict, checks) = select_refined(&mut pb, |pb, checks| {
+            Ok::<_, ()>(
+                checks
+                    .iter()
+                    .map(|ch| {
+                        let (c, v) = ch.set[0];
+                        let delta_w = (0..5).map(|i| pb.candidates[c].delta_w(i, v) + 0.01 * pb.sigma_w[i]).collect();
+                        Probe { value: v, delta_w, delta_std_w: vec![0.0; 5], run_std_w: vec![0.0; 5] }
+                    })
+                    .collect(),
+            )
+        })
+        .unwrap();
+        assert!(checks[0].chi2.is_infinite() && (checks[0].fit_chi2 - 5e-4).abs() < 1e-9 && checks[0].confirmed, "{:?}", checks[0]);
+        assert_eq!((models, verdict), (models0, verdict0));
+    }
+
+    #[test]
     fn a_pair_whose_effects_do_not_add_is_not_the_answer() {
         // the data hold both look-alike effects' shapes at once plus a mass that only one of them explains,
         // so the pair fits best; its joint probe shows the two cancel (ΔP = 0): not additive
