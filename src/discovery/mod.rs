@@ -584,7 +584,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
 
     // steps 3-5
-    let pb = Problem {
+    let mut pb = Problem {
         omega_rad_per_s: speeds.iter().map(|s| 2.0 * std::f64::consts::PI * s).collect(),
         measured_w: o.measured.points.iter().map(|m| m.power_w).collect(),
         meas_std_w: o.measured.points.iter().map(|m| m.std_w).collect(),
@@ -629,7 +629,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
     }
     let (mut sims_run, mut sims_cached) = (points.len() - cached, cached);
     // step 5, checked: what the verdict names is probed at its fitted values, refitted where that refutes it
-    let mut pb = pb;
     let (models, verdict, checks) = select_refined(&mut pb, |_, checks| {
         let rjobs: Vec<Job> = checks
             .iter()
