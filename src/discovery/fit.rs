@@ -1234,25 +1234,31 @@ mod tests {
         assert_eq!((verdict.kind, verdict.models), (VerdictKind::Named, vec!["knee".to_string()]));
     }
 
+    /// `select_refined` with every check's probe the interpolation plus `offset(pb, speed)` \[W\], with run
+    /// noise `run_std_w`.
+    fn checked_near_the_interpolation(
+        pb: &mut Problem,
+        offset: impl Fn(&Problem, usize) -> f64,
+        run_std_w: &[f64],
+    ) -> (Vec<ModelScore>, Verdict, Vec<SignatureCheck>) {
+        select_refined(pb, |pb, checks| {
+            let probe = |ch: &SignatureCheck| {
+                let (c, v) = ch.set[0];
+                let delta_w = (0..5).map(|i| pb.candidates[c].delta_w(i, v) + offset(pb, i)).collect();
+                Probe { value: v, delta_w, delta_std_w: vec![0.0; 5], run_std_w: run_std_w.to_vec() }
+            };
+            Ok::<_, ()>(checks.iter().map(probe).collect())
+        })
+        .unwrap()
+    }
+
     #[test]
     fn a_confirmed_check_changes_nothing() {
         // the probe returns the interpolation itself (within its noise): the fit and verdict stay as they are
         let mut pb = knee_problem(0.15);
         let (models0, verdict0) = select(&pb);
-        let (models, verdict, checks) = select_refined(&mut pb, |pb, checks| {
-            Ok::<_, ()>(
-                checks
-                    .iter()
-                    .map(|ch| {
-                        let (c, v) = ch.set[0];
-                        let mut p = knee_probe(v);
-                        p.delta_w = (0..5).map(|i| pb.candidates[c].delta_w(i, v) + 0.5 * p.run_std_w[i]).collect();
-                        p
-                    })
-                    .collect(),
-            )
-        })
-        .unwrap();
+        let run_std: Vec<f64> = BASE_W.iter().map(|b| 0.005 * b).collect();
+        let (models, verdict, checks) = checked_near_the_interpolation(&mut pb, |_, i| 0.5 * run_std[i], &run_std);
         assert_eq!(checks.len(), 1);
         // half the probe run's σ off at each speed, against σ_run ⊕ σ_interp = √2 σ_run: χ² = 5 · 0.25/2
         assert!(checks[0].confirmed && (checks[0].chi2 - 0.625).abs() < 1e-9, "{:?}", checks[0]);
@@ -1268,19 +1274,7 @@ mod tests {
             p.run_std_w = vec![0.0; 5];
         }
         let (models0, verdict0) = select(&pb);
-        let (models, verdict, checks) = select_refined(&mut pb, |pb, checks| {
-            Ok::<_, ()>(
-                checks
-                    .iter()
-                    .map(|ch| {
-                        let (c, v) = ch.set[0];
-                        let delta_w = (0..5).map(|i| pb.candidates[c].delta_w(i, v) + 0.01 * pb.sigma_w[i]).collect();
-                        Probe { value: v, delta_w, delta_std_w: vec![0.0; 5], run_std_w: vec![0.0; 5] }
-                    })
-                    .collect(),
-            )
-        })
-        .unwrap();
+        let (models, verdict, checks) = checked_near_the_interpolation(&mut pb, |pb, i| 0.01 * pb.sigma_w[i], &[0.0; 5]);
         assert!(checks[0].chi2.is_infinite() && (checks[0].fit_chi2 - 5e-4).abs() < 1e-9 && checks[0].confirmed, "{:?}", checks[0]);
         assert_eq!((models, verdict), (models0, verdict0));
     }
