@@ -29,7 +29,7 @@ pub enum Command {
     Run(RunArgs),
     /// Whole-run benchmark: particle-steps per second of the mixing phase at each thread count.
     Bench(BenchArgs),
-    /// Discrepancy workflow: audit, residuals, effect signatures, fits, verdict, corrected run.
+    /// Discrepancy workflow: audit, residuals, effect signatures, fits, verdict, checks at the fitted values, corrected run.
     Discover(DiscoverArgs),
     /// Synthetic measurements with hidden effects (a twin experiment for `discover`).
     Twin(TwinArgs),
