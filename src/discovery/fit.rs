@@ -582,15 +582,15 @@ pub struct ModelScore {
     pub predicted_condition_w: Vec<f64>,
     /// Every effect's signature at its fitted value is resolved from its runs' noise
     /// ([`Problem::signature_resolved`]); a pair that is not is never the answer ([`decide`]).
-    #[serde(default = "resolved_default")]
+    #[serde(default = "true_by_default")]
     pub resolved: bool,
     /// False for a pair whose joint probe run refuted the sum of its signatures ([`select_refined`]); a
     /// pair that is not additive is never the answer ([`decide`]).
-    #[serde(default = "resolved_default")]
+    #[serde(default = "true_by_default")]
     pub additive: bool,
 }
 
-fn resolved_default() -> bool {
+fn true_by_default() -> bool {
     true
 }
 
