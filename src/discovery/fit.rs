@@ -201,6 +201,17 @@ impl Candidate {
     }
 }
 
+/// d²/var; for a noise-free difference (var = 0), infinite unless d is exactly 0.
+fn z2_or_exact(d: f64, var: f64) -> f64 {
+    if var > 0.0 {
+        d * d / var
+    } else if d != 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
 /// The weighed charge against the simulated bed: one more data point, which only effects that change the
 /// bed's mass can move. A density deficit and rolling resistance change the power alike at every speed
 /// (step 4 finds their signatures collinear); the charge's mass tells them apart.
@@ -430,17 +441,7 @@ impl Problem {
             return true;
         }
         let z2: f64 = (0..self.n())
-            .map(|i| {
-                let d = cand.delta_w(i, theta);
-                let v = cand.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2);
-                if v > 0.0 {
-                    d * d / v
-                } else if d != 0.0 {
-                    f64::INFINITY
-                } else {
-                    0.0
-                }
-            })
+            .map(|i| z2_or_exact(cand.delta_w(i, theta), cand.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2)))
             .sum();
         z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
     }
@@ -1075,22 +1076,16 @@ impl Problem {
         let n = self.n();
         check.measured_delta_w = probe.delta_w.clone();
         check.interpolated_delta_w = (0..n).map(|i| check.set.iter().map(|&(c, v)| self.candidates[c].delta_w(i, v)).sum()).collect();
+        let miss: Vec<f64> = (0..n).map(|i| check.measured_delta_w[i] - check.interpolated_delta_w[i]).collect();
         check.chi2 = (0..n)
             .map(|i| {
                 let var = probe.run_std_w.get(i).copied().unwrap_or(0.0).powi(2)
                     + check.set.iter().map(|&(c, v)| self.candidates[c].probe_noise(i, v).powi(2)).sum::<f64>();
-                let d = check.measured_delta_w[i] - check.interpolated_delta_w[i];
-                if var > 0.0 {
-                    d * d / var
-                } else if d.abs() > 1e-12 * (1.0 + check.measured_delta_w[i].abs()) {
-                    f64::INFINITY
-                } else {
-                    0.0
-                }
+                z2_or_exact(miss[i], var)
             })
             .sum();
         check.p_value = chi2_p_value(check.chi2, n);
-        check.fit_chi2 = (0..n).map(|i| ((check.measured_delta_w[i] - check.interpolated_delta_w[i]) / self.sigma_w[i]).powi(2)).sum();
+        check.fit_chi2 = (0..n).map(|i| (miss[i] / self.sigma_w[i]).powi(2)).sum();
         // A refutation must be significant against the probes' noise and material to the fit: with exact
         // probes (the analytic tier) every interpolation error is significant, most are far below the data's σ.
         check.confirmed = check.p_value >= P_CONSISTENT || check.fit_chi2 <= MATERIAL_FIT_CHI2;

@@ -591,7 +591,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         base_std_w: base.iter().map(|b| b.std_err_w).collect(),
         sigma_w: sigma.clone(),
         baseline_w: base.iter().map(|b| b.power_w).collect(),
-        candidates: candidates.clone(),
+        candidates,
         mass: o.measured.mass.map(|m| MassObservation { measured_kg: m.mass_kg, std_kg: m.std_kg, baseline_kg: bed.bed_mass_kg }),
         conditions: o
             .measured
@@ -611,7 +611,7 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         );
     }
     say(p, "\n3-4. candidates and signatures (ΔP at the reference value, W; z = ΔP/σ)");
-    for (ci, c) in candidates.iter().enumerate() {
+    for (ci, c) in pb.candidates.iter().enumerate() {
         let pred = pb.predict(&[(ci, c.reference)]);
         let sig: Vec<String> =
             (0..n).map(|i| format!("{:+.2} ({:+.1})", pred[i] - pb.baseline_w[i], (pred[i] - pb.baseline_w[i]) / sigma[i])).collect();
@@ -667,9 +667,6 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
                 ch.fit_chi2
             ),
         );
-    }
-    for (c, cand) in candidates.iter_mut().enumerate() {
-        cand.probes = pb.candidates[c].probes.clone();
     }
     say(p, "\n5. fits (best AICc first)");
     let mut order: Vec<&ModelScore> = models.iter().collect();
@@ -810,7 +807,8 @@ pub fn discover(scene: &Scene, o: &DiscoverOptions) -> Result<Discovery, RunErro
         measured_source: o.measured_source.clone(),
         audit,
         residuals: res,
-        candidates,
+        // with the probes of refuted checks among their nodes
+        candidates: pb.candidates,
         collinearity: col,
         models,
         verdict,
