@@ -14,7 +14,7 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 
 use crate::collision::narrow_phase::{detect_pair_contacts, detect_wall_contacts, remap_pair_contacts};
-use crate::collision::neighbor_list::update_neighbor_list;
+use crate::collision::neighbor_list::{MovedSinceBuild, update_neighbor_list};
 use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::dynamics::agitator::{place_walls, rotate_agitator};
 use crate::dynamics::integrator::integrate_leapfrog;
@@ -60,6 +60,7 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(crate::particles::cache::SyncedAt::default());
         w.insert_resource(crate::particles::cache::StateWriteBack::default());
         w.insert_resource(NeighborList::with_skin(0.0));
+        w.insert_resource(MovedSinceBuild::default());
         w.insert_resource(SkinFactor(c.skin_factor));
         w.insert_resource(SpawnCounts::default());
         w.insert_resource(PairContacts::default());

@@ -63,19 +63,28 @@ impl NeighborList {
     /// (The usual criterion, some d_i ≥ skin/2, is the same bound with both displacements taken as the
     /// largest: one grain flung by a blade then rebuilt the list for everyone.)
     pub fn needs_rebuild(&self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
-        if self.force_rebuild || self.pos_at_build.len() != pos.len() {
-            return true;
-        }
-        let agitator_m = (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m;
-        // The two largest squared displacements, by chunks of 2048 (two tasks on the drum; a serial scan
-        // was a stretch in which the other thread waited). `>` skips a NaN, as the comparison below does.
+        self.must_rebuild(pos.len()) || self.skin_closed(self.moved_sq(pos), walls)
+    }
+
+    /// A rebuild asked for, or particles added or removed since the last build.
+    fn must_rebuild(&self, n: usize) -> bool {
+        self.force_rebuild || self.pos_at_build.len() != n
+    }
+
+    /// The two largest squared displacements since the last build, by chunks of 2048 (two tasks on the
+    /// drum; a serial scan was a stretch in which the other thread waited). `pos` has the build's length.
+    pub fn moved_sq(&self, pos: &[DVec3]) -> TopTwo {
         const CHUNK: usize = 2048;
-        let top2 = |(a1, a2): (f64, f64), d: f64| if d > a1 { (d, a1) } else if d > a2 { (a1, d) } else { (a1, a2) };
-        let (m1, m2) = (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
+        (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
             .into_par_iter()
-            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| (*a - *b).length_squared()).fold((0.0, 0.0), top2))
-            .reduce(|| (0.0, 0.0), |a, b| top2(top2(a, b.0), b.1));
-        let (d1, d2) = (m1.sqrt(), m2.sqrt());
+            .map(|(a, b)| a.iter().zip(b).fold(TopTwo::default(), |t, (a, b)| t.with((*a - *b).length_squared())))
+            .reduce(TopTwo::default, TopTwo::merge)
+    }
+
+    /// The rebuild criterion of [`Self::needs_rebuild`] from the two largest squared displacements.
+    fn skin_closed(&self, moved: TopTwo, walls: &crate::geometry::Walls) -> bool {
+        let agitator_m = (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m;
+        let (d1, d2) = (moved.0.sqrt(), moved.1.sqrt());
         d1 + d2 >= self.skin_m || d1 + agitator_m >= self.skin_m
     }
 
@@ -146,6 +155,43 @@ impl NeighborList {
         super::keep_small_buffers(&mut near);
         self.agitator_scratch = near;
     }
+}
+
+/// The largest and the second largest of some squared displacements \[m²\] (0 when there are fewer).
+/// Maxima are exact, so the pair does not depend on the order the values come in, nor on how they are
+/// split into chunks: the same bits on any number of threads.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TopTwo(pub f64, pub f64);
+
+impl TopTwo {
+    /// With one more value; `>` skips a NaN, as the rebuild criterion's comparison does.
+    #[inline(always)]
+    pub fn with(self, d: f64) -> Self {
+        if d > self.0 {
+            TopTwo(d, self.0)
+        } else if d > self.1 {
+            TopTwo(self.0, d)
+        } else {
+            self
+        }
+    }
+
+    /// The two largest of both.
+    pub fn merge(self, other: Self) -> Self {
+        self.with(other.0).with(other.1)
+    }
+}
+
+/// The two largest squared displacements since the last Verlet build, as the integrator computed them
+/// while moving the particles: the next step's rebuild check takes them instead of reading every
+/// position and build position again (a pass of ~11 µs a drum step on 1 thread). They hold only for the
+/// arrays they came from: [`update_neighbor_list`] uses them when the particle cache has not been written
+/// since (its change tick is the integrator's) and the list has not been rebuilt, and scans otherwise.
+#[derive(Resource, Default, Debug, Clone, Copy)]
+pub struct MovedSinceBuild {
+    pub moved_sq: TopTwo,
+    /// The cache's change tick and the list's build count they belong to; None: scan.
+    pub valid_for: Option<(bevy_ecs::change_detection::Tick, u64)>,
 }
 
 /// The uniform grid: particles sorted by cell.
@@ -324,9 +370,21 @@ fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
 
 /// Broad-phase system (set `BroadPhase`): rebuild the list when needed, with each particle's nearby
 /// static walls; clear last step's remap.
-pub fn update_neighbor_list(mut list: ResMut<NeighborList>, cache: Res<ParticleCache>, walls: Res<crate::geometry::Walls>) {
+pub fn update_neighbor_list(
+    mut list: ResMut<NeighborList>,
+    cache: Res<ParticleCache>,
+    moved: Res<MovedSinceBuild>,
+    walls: Res<crate::geometry::Walls>,
+) {
     list.remap = None;
-    if list.needs_rebuild(&cache.pos, &walls) {
+    let rebuild = list.must_rebuild(cache.len()) || {
+        let moved_sq = match moved.valid_for {
+            Some(v) if v == (cache.last_changed(), list.builds) => moved.moved_sq,
+            _ => list.moved_sq(&cache.pos),
+        };
+        list.skin_closed(moved_sq, &walls)
+    };
+    if rebuild {
         list.rebuild(&cache.pos, &cache.radius);
         let skin = list.skin_m;
         let (pos, radius) = (&cache.pos, &cache.radius);

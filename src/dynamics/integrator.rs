@@ -6,13 +6,17 @@
 //! - F = Σ contact forces, T = Σ (c − x) × f + moments;
 //! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
 //!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
-//! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation).
+//! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation);
+//! - and, while the new positions are at hand, the two largest |x − x_build|² since the last Verlet build
+//!   ([`MovedSinceBuild`]), for the next step's rebuild check.
 
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemChangeTick;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::collision::{BODY1, PairContacts, WallContacts};
+use crate::collision::neighbor_list::{MovedSinceBuild, TopTwo};
+use crate::collision::{BODY1, NeighborList, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
@@ -184,6 +188,14 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
     bad
 }
 
+/// The smaller of two optional particle indices (None counts as none found).
+fn option_min(a: Option<usize>, b: Option<usize>) -> Option<usize> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
 /// Below this h² = (|ω|dt/2)² the rotation's half-angle sine and cosine come from their series.
 const SERIES_LIMIT: f64 = 1e-4;
 
@@ -210,11 +222,15 @@ fn rotation_series(h2: f64, dt: f64) -> (f64, f64) {
 }
 
 /// Sum the contact forces onto particles and advance them one step (set `Integrate`).
+#[allow(clippy::too_many_arguments)]
 pub fn integrate_leapfrog(
     mut cache: ResMut<ParticleCache>,
     ctl: Res<StepControl>,
     mut pc: ResMut<PairContacts>,
     wc: Res<WallContacts>,
+    list: Res<NeighborList>,
+    mut moved: ResMut<MovedSinceBuild>,
+    ticks: SystemChangeTick,
     mut health: ResMut<Health>,
 ) {
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
@@ -253,8 +269,10 @@ pub fn integrate_leapfrog(
         *f_out = f;
         *t_out = t;
     });
-    // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`).
-    let bad = (
+    // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`), each block then folding its
+    //    particles' squared displacements since the Verlet build (when the build has these particles).
+    let at_build: &[DVec3] = if list.pos_at_build.len() == c.len() { &list.pos_at_build } else { &[] };
+    let (bad, moved_sq) = (
         c.pos.par_chunks_mut(BLOCK),
         c.vel.par_chunks_mut(BLOCK),
         c.ang_vel.par_chunks_mut(BLOCK),
@@ -267,7 +285,7 @@ pub fn integrate_leapfrog(
     )
         .into_par_iter()
         .enumerate()
-        .filter_map(|(b, (x, v, w, q, f, t, m, i, k))| {
+        .map(|(b, (x, v, w, q, f, t, m, i, k))| {
             let mut bad = None;
             for l in (0..x.len()).step_by(LANES) {
                 let e = (l + LANES).min(x.len());
@@ -277,9 +295,12 @@ pub fn integrate_leapfrog(
                     bad = Some(b * BLOCK + l + p);
                 }
             }
-            bad
+            let built = at_build.get(b * BLOCK..b * BLOCK + x.len()).unwrap_or(&[]);
+            let moved = x.iter().zip(built).fold(TopTwo::default(), |t, (x, x0)| t.with((*x - *x0).length_squared()));
+            (bad, moved)
         })
-        .min();
+        .reduce(|| (None, TopTwo::default()), |a, b| (option_min(a.0, b.0), a.1.merge(b.1)));
+    *moved = MovedSinceBuild { moved_sq, valid_for: (!at_build.is_empty()).then(|| (ticks.this_run(), list.builds)) };
     if let Some(p) = bad {
         health.fail(format!(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",

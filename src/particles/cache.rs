@@ -173,7 +173,12 @@ pub fn gather_particles(
     if resized {
         cache.resize(n);
     }
-    // `bypass_change_detection`: the arrays' own change tick is not used, and most steps write nothing here
+    // `bypass_change_detection`: most steps write nothing here. When the state is copied, the arrays are
+    // marked changed: their change tick tells the rebuild check that the integrator's displacements
+    // (`collision::neighbor_list::MovedSinceBuild`) no longer describe these positions.
+    if state_written {
+        cache.set_changed();
+    }
     let c = cache.bypass_change_detection();
     if resized || changed {
         for (idx, r, m, i, mat, kin) in &props {
