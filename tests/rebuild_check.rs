@@ -1,5 +1,6 @@
-//! The Verlet rebuild check takes the two largest displacements since the last build from the integrator
-//! (`MovedSinceBuild`) instead of scanning the positions: they must be exactly the scan's, and a position
+//! The Verlet rebuild check takes the displacements since the last build (the two largest, and the fast
+//! grains) from the integrator (`MovedSinceBuild`) instead of scanning the positions: they must be exactly
+//! the scan's, and a position
 //! written by anything else between steps — a component, or the particle arrays themselves — must make the
 //! check scan again, so a particle moved by hand still rebuilds the list.
 
@@ -45,12 +46,14 @@ fn builds(sim: &grist::Sim) -> u64 {
 #[test]
 fn the_integrators_displacements_are_the_scans_bit_for_bit() {
     let mut sim = cloud(0.5);
-    for _ in 0..300 {
+    for _ in 0..600 {
         sim.step().unwrap();
         let (list, cache) = (sim.world.resource::<NeighborList>(), sim.world.resource_ref::<ParticleCache>());
         let moved = sim.world.resource::<MovedSinceBuild>();
-        let scan = list.moved_sq(&cache.pos);
-        assert_eq!((moved.moved_sq.0.to_bits(), moved.moved_sq.1.to_bits()), (scan.0.to_bits(), scan.1.to_bits()));
+        let mut scan = Vec::new();
+        list.scan_moved(&cache.pos, &mut scan);
+        // (PartialEq on f64 fields: equal values; the displacements are never NaN here)
+        assert_eq!(moved.blocks, scan, "the integrator's block summaries are the scan's");
         assert_eq!(moved.valid_for, Some((cache.last_changed(), list.builds)), "valid for these arrays and this build");
     }
     assert!(builds(&sim) > 10, "the cloud must rebuild the list on the way: {} builds", builds(&sim));

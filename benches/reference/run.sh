@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Speed comparison on the drum_15pct scene: grist vs Yade 2023.02a vs LIGGGHTS 3.8.0, single-threaded,
 # run alternately (grist, yade, liggghts) R times for the same N timed steps. Not part of CI.
+# grist's bench also times its 2-thread step in the same run ("grist_2t"): the ratios against it say what
+# the machine's two cores give grist against Yade's and LIGGGHTS' one.
 #
 #   benches/reference/run.sh [N] [R]        (defaults N=2000, R=2; or env N, R)
 #   GRIST=/path/to/grist benches/reference/run.sh 1000 1
@@ -54,18 +56,19 @@ echo "# grist: $GRIST ($("$GRIST" --version 2>/dev/null || echo '?'))"
 for r in $(seq 1 "$R"); do
   if [ $have_grist = 1 ]; then
     log="$LOGS/grist_$r.log"
-    (cd "$ROOT" && "$GRIST" bench scenes/drum_15pct.ron --threads 1 --steps "$N" --repeat 1) >"$log" 2>&1
+    (cd "$ROOT" && "$GRIST" bench scenes/drum_15pct.ron --threads 1,2 --steps "$N" --repeat 1) >"$log" 2>&1
     line=$(python3 - "$log" "$N" <<'PY'
 import re, sys
 txt = open(sys.argv[1]).read(); n_steps = int(sys.argv[2])
-m = re.search(r"threads 1: ([0-9.eE+-]+) s, ([0-9.eE+-]+) M particle-steps/s", txt)
 p = re.search(r"^(\d+) particles, (\d+) steps", txt, re.M)
-if m and p:
-    sec, n = float(m.group(1)), int(p.group(1))
-    print("grist particles=%d steps=%d seconds=%.4f us_per_particle_step=%.4f" % (n, n_steps, sec, sec / (n * n_steps) * 1e6))
+for threads, name in ((1, "grist"), (2, "grist_2t")):
+    m = re.search(r"threads %d: ([0-9.eE+-]+) s, ([0-9.eE+-]+) M particle-steps/s" % threads, txt)
+    if m and p:
+        sec, n = float(m.group(1)), int(p.group(1))
+        print("%s particles=%d steps=%d seconds=%.4f us_per_particle_step=%.4f" % (name, n, n_steps, sec, sec / (n * n_steps) * 1e6))
 PY
 )
-    if [ -n "$line" ]; then echo "$line"; echo "$r $line" >>"$RESULTS"; else echo "grist run $r failed:"; tail -5 "$log"; fi
+    if [ -n "$line" ]; then echo "$line"; echo "$line" | sed "s/^/$r /" >>"$RESULTS"; else echo "grist run $r failed:"; tail -5 "$log"; fi
   fi
   if [ $have_yade = 1 ]; then
     log="$LOGS/yade_$r.log"
@@ -91,7 +94,7 @@ for line in open(sys.argv[1]):
     m = re.match(r"(\d+) (\w+) particles=(\d+) steps=(\d+) seconds=([0-9.]+) us_per_particle_step=([0-9.]+)", line)
     if m:
         runs.setdefault(m.group(2), []).append((int(m.group(1)), int(m.group(3)), int(m.group(4)), float(m.group(6))))
-order = [e for e in ("grist", "yade", "liggghts") if e in runs]
+order = [e for e in ("grist", "grist_2t", "yade", "liggghts") if e in runs]
 print()
 print("%-9s %9s %7s %30s %9s %9s" % ("engine", "particles", "steps", "us/particle-step (each round)", "best", "median"))
 best = {}
@@ -100,11 +103,13 @@ for e in order:
     s = sorted(us); med = s[len(s) // 2] if len(s) % 2 else 0.5 * (s[len(s) // 2 - 1] + s[len(s) // 2])
     best[e] = min(us)
     print("%-9s %9d %7d %30s %9.4f %9.4f" % (e, runs[e][0][1], runs[e][0][2], " ".join("%.4f" % u for u in us), best[e], med))
-if "grist" in best:
+for ref in ("grist", "grist_2t"):
+    if ref not in best:
+        continue
     print()
-    for e in order[1:]:
+    for e in (e for e in order if not e.startswith("grist")):
         per_round = {r: u for r, _, _, u in runs[e]}
-        g = {r: u for r, _, _, u in runs["grist"]}
+        g = {r: u for r, _, _, u in runs[ref]}
         rr = ["%.2f" % (per_round[r] / g[r]) for r in sorted(per_round) if r in g]
-        print("%s/grist: %.2f (best/best); per round: %s" % (e, best[e] / best["grist"], " ".join(rr)))
+        print("%s/%s: %.2f (best/best); per round: %s" % (e, ref, best[e] / best[ref], " ".join(rr)))
 PY

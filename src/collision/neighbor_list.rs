@@ -56,14 +56,29 @@ impl NeighborList {
     }
 
     /// True when a pair left out of the list, or a wall part left out of a particle's, might touch before
-    /// the next step: a pair (i, j) was left out when its gap exceeded the skin, so it can touch only once
-    /// d_i + d_j ≥ skin, and the two largest displacements since the build bound that sum for every pair;
-    /// a particle and an agitator part only once d_i + (the part's largest displacement, |Δθ| · its largest
-    /// distance from the axis) ≥ skin; a static wall only once d_i ≥ skin, which the first bound implies.
-    /// (The usual criterion, some d_i ≥ skin/2, is the same bound with both displacements taken as the
-    /// largest: one grain flung by a blade then rebuilt the list for everyone.)
-    pub fn needs_rebuild(&self, pos: &[DVec3], walls: &crate::geometry::Walls) -> bool {
-        self.must_rebuild(pos.len()) || self.skin_closed(self.moved_sq(pos), walls)
+    /// the next step (`pos`, `radius`: the particles now). With d_i the displacement of particle i since the
+    /// build and d_a the agitator's (|Δθ| · the parts' largest distance from the axis): a pair (i, j) was
+    /// left out when its gap g_ij exceeded the skin s, so it can touch only once its distance has shrunk by
+    /// g_ij, and that shrink is at most |Δx_i − Δx_j| ≤ d_i + d_j; a grain and a part it does not list
+    /// only once d_i + d_a ≥ s; a static wall only once d_i ≥ s. No rebuild when either bound holds:
+    /// - the two largest displacements: d₁ + d₂ < s and d₁ + d_a < s;
+    /// - the fast grains (d_i ≥ θ = s/8, [`FAST_FRACTION`]) one by one: d₁ + θ < s and θ + d_a < s (a slow
+    ///   grain can have closed no gap with anything), every pair of fast grains left out of the list has
+    ///   |Δx_i − Δx_j| < g_ij (Δx: displacement vectors; g_ij from the build's positions), and every fast
+    ///   grain with d_i + d_a ≥ s is clear, now, of every agitator part it does not list (the exact query,
+    ///   on the positions the narrow phase uses next).
+    /// The grains a blade flings move far, but hardly towards each other: on the drum at 0.95 rev/s the two
+    /// largest displacements at a rebuild were always two such grains, ~0.5 s each, and the first bound
+    /// alone rebuilt the list every 18.3 steps; with the second, every 29.0. (The usual criterion, some
+    /// d_i ≥ s/2, is the first bound with both displacements taken as the largest: one grain flung by a
+    /// blade then rebuilt the list for everyone.)
+    pub fn needs_rebuild(&self, pos: &[DVec3], radius: &[f64], walls: &crate::geometry::Walls) -> bool {
+        if self.must_rebuild(pos.len()) {
+            return true;
+        }
+        let mut blocks = Vec::new();
+        self.scan_moved(pos, &mut blocks);
+        self.skin_closed(&blocks, pos, radius, walls)
     }
 
     /// A rebuild asked for, or particles added or removed since the last build.
@@ -71,21 +86,73 @@ impl NeighborList {
         self.force_rebuild || self.pos_at_build.len() != n
     }
 
-    /// The two largest squared displacements since the last build, by chunks of 2048 (two tasks on the
-    /// drum; a serial scan was a stretch in which the other thread waited). `pos` has the build's length.
-    pub fn moved_sq(&self, pos: &[DVec3]) -> TopTwo {
-        const CHUNK: usize = 2048;
-        (pos.par_chunks(CHUNK), self.pos_at_build.par_chunks(CHUNK))
+    /// The displacements since the last build of `pos` (the build's length), as [`MovedBlock`]s of
+    /// [`MOVED_BLOCK`] particles side by side — what the integrator leaves when it moves them.
+    pub fn scan_moved(&self, pos: &[DVec3], blocks: &mut Vec<MovedBlock>) {
+        blocks.resize(pos.len().div_ceil(MOVED_BLOCK), MovedBlock::default());
+        let fast_sq = self.fast_sq();
+        (blocks.par_iter_mut(), pos.par_chunks(MOVED_BLOCK), self.pos_at_build.par_chunks(MOVED_BLOCK))
             .into_par_iter()
-            .map(|(a, b)| a.iter().zip(b).fold(TopTwo::default(), |t, (a, b)| t.with((*a - *b).length_squared())))
-            .reduce(TopTwo::default, TopTwo::merge)
+            .enumerate()
+            .for_each(|(b, (out, x, x0))| *out = MovedBlock::of(x, x0, b * MOVED_BLOCK, fast_sq));
     }
 
-    /// The rebuild criterion of [`Self::needs_rebuild`] from the two largest squared displacements.
-    fn skin_closed(&self, moved: TopTwo, walls: &crate::geometry::Walls) -> bool {
+    /// θ² of [`Self::needs_rebuild`] \[m²\]: a squared displacement from which a grain is fast.
+    pub fn fast_sq(&self) -> f64 {
+        (FAST_FRACTION * self.skin_m).powi(2)
+    }
+
+    /// The rebuild criterion of [`Self::needs_rebuild`] from the blocks' displacements.
+    fn skin_closed(&self, blocks: &[MovedBlock], pos: &[DVec3], radius: &[f64], walls: &crate::geometry::Walls) -> bool {
+        let s = self.skin_m;
+        let top = blocks.iter().fold(TopTwo::default(), |t, b| t.merge(b.top));
+        let (d1, d2) = (top.0.sqrt(), top.1.sqrt());
         let agitator_m = (walls.agitator_angle_rad - self.angle_at_build_rad).abs() * walls.agitator_reach_m;
-        let (d1, d2) = (moved.0.sqrt(), moved.1.sqrt());
-        d1 + d2 >= self.skin_m || d1 + agitator_m >= self.skin_m
+        if d1 + d2 < s && d1 + agitator_m < s {
+            return false;
+        }
+        // The fast grains one by one, unless a block had more than it can list (then as the two largest).
+        // The margins (10⁻⁹ s) only make the test stricter than the round-off of these sums.
+        let (theta, margin) = (FAST_FRACTION * s, 1e-9 * s);
+        if blocks.iter().any(|b| b.overflow) || d1 + theta + margin >= s || theta + agitator_m + margin >= s {
+            return true;
+        }
+        // Fastest first: the pairs with d_i + d_j ≥ s (the only ones that may have closed a left-out gap) are
+        // then the first few of each row — a few dozen of the drum's ~100 fast grains' 5 000 pairs.
+        let d = |i: u32| (pos[i as usize] - self.pos_at_build[i as usize]).length();
+        let mut fast: Vec<(u32, f64)> = blocks.iter().flat_map(|b| b.fast[..b.count as usize].iter().map(|&i| (i, d(i)))).collect();
+        fast.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+        // A fast grain that, with the agitator's turn, may have closed the reach to a part it does not list:
+        // its gap to every such part, now (the positions the narrow phase is about to use), must be open.
+        for &(i, _) in fast.iter().take_while(|(_, di)| di + agitator_m + margin >= s) {
+            let (x, r, listed) = (pos[i as usize], radius[i as usize], self.agitator_near(i as usize));
+            for &id in walls.parts_near_x(x.x).iter().filter(|id| !listed.contains(id)) {
+                if walls.list[id as usize].shape.nearest(x).gap_m - r <= margin {
+                    return true;
+                }
+            }
+        }
+        // (At most MAX_FAST_PAIRS such pairs are examined — ~0.5 ms; a bed with more rebuilds instead.)
+        const MAX_FAST_PAIRS: usize = 100_000;
+        let mut examined = 0;
+        for (k, &(i, di)) in fast.iter().enumerate() {
+            for &(j, _) in fast[k + 1..].iter().take_while(|(_, dj)| di + dj + margin >= s) {
+                examined += 1;
+                if examined > MAX_FAST_PAIRS {
+                    return true;
+                }
+                // Their distance has shrunk by at most |Δx_i − Δx_j| (≤ d_i + d_j): grains a blade flings
+                // together move far but hardly closer. A pair in the list is the narrow phase's.
+                let (a, b) = (i.min(j), i.max(j));
+                let (xi, xj) = (self.pos_at_build[a as usize], self.pos_at_build[b as usize]);
+                let gap = (xj - xi).length() - (radius[a as usize] + radius[b as usize]);
+                let closing = ((pos[a as usize] - xi) - (pos[b as usize] - xj)).length();
+                if closing + margin >= gap && self.pairs.binary_search(&[a, b]).is_err() {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Rebuild from the current positions and radii.
@@ -182,16 +249,71 @@ impl TopTwo {
     }
 }
 
-/// The two largest squared displacements since the last Verlet build, as the integrator computed them
-/// while moving the particles: the next step's rebuild check takes them instead of reading every
-/// position and build position again (a pass of ~11 µs a drum step on 1 thread). They hold only for the
-/// arrays they came from: [`update_neighbor_list`] uses them when the particle cache has not been written
-/// since (its change tick is the integrator's) and the list has not been rebuilt, and scans otherwise.
-#[derive(Resource, Default, Debug, Clone, Copy)]
+/// A grain is fast, for the rebuild check, from this fraction of the skin on ([`NeighborList::needs_rebuild`]).
+pub const FAST_FRACTION: f64 = 0.125;
+/// Particles per [`MovedBlock`]: the integrator's blocks.
+pub const MOVED_BLOCK: usize = 128;
+/// Fast grains a block lists; with more, the check falls back to the two largest displacements. (16 overflowed
+/// in most drum steps: the grains a blade flings are neighbours, and often neighbours in index too.)
+const FAST_PER_BLOCK: usize = 64;
+
+/// What the rebuild check needs of a block of [`MOVED_BLOCK`] particles: its two largest squared
+/// displacements since the build, and its fast grains, ascending.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MovedBlock {
+    pub top: TopTwo,
+    pub fast: [u32; FAST_PER_BLOCK],
+    pub count: u8,
+    /// More than [`FAST_PER_BLOCK`] fast grains.
+    pub overflow: bool,
+}
+
+impl Default for MovedBlock {
+    fn default() -> Self {
+        Self { top: TopTwo::default(), fast: [0; FAST_PER_BLOCK], count: 0, overflow: false }
+    }
+}
+
+impl MovedBlock {
+    /// The block of particles `first..first + x.len()` at `x`, built at `x0` (empty: the build does not have
+    /// them; nothing moved then, and the caller must not rely on it), fast from `fast_sq` \[m²\] on.
+    #[inline(always)]
+    pub fn of(x: &[DVec3], x0: &[DVec3], first: usize, fast_sq: f64) -> Self {
+        let mut b = MovedBlock::default();
+        for (k, (x, x0)) in x.iter().zip(x0).enumerate() {
+            let d2 = (*x - *x0).length_squared();
+            b.top = b.top.with(d2);
+            if d2 >= fast_sq {
+                if (b.count as usize) < FAST_PER_BLOCK {
+                    b.fast[b.count as usize] = (first + k) as u32;
+                    b.count += 1;
+                } else {
+                    b.overflow = true;
+                }
+            }
+        }
+        b
+    }
+}
+
+/// The displacements since the last Verlet build, block by block, as the integrator computed them while
+/// moving the particles: the next step's rebuild check takes them instead of reading every position and
+/// build position again (a pass of ~11 µs a drum step on 1 thread). They hold only for the arrays they came
+/// from: [`update_neighbor_list`] uses them when the particle cache has not been written since (its change
+/// tick is the integrator's) and the list has not been rebuilt, and scans otherwise.
+#[derive(Resource, Default, Debug, Clone)]
 pub struct MovedSinceBuild {
-    pub moved_sq: TopTwo,
+    /// Blocks of [`MOVED_BLOCK`] particles, in order.
+    pub blocks: Vec<MovedBlock>,
     /// The cache's change tick and the list's build count they belong to; None: scan.
     pub valid_for: Option<(bevy_ecs::change_detection::Tick, u64)>,
+}
+
+impl MovedSinceBuild {
+    /// The two largest squared displacements of all blocks.
+    pub fn top(&self) -> TopTwo {
+        self.blocks.iter().fold(TopTwo::default(), |t, b| t.merge(b.top))
+    }
 }
 
 /// The uniform grid: particles sorted by cell.
@@ -373,16 +495,15 @@ fn merge_remap(old: &[[u32; 2]], new: &[[u32; 2]]) -> Vec<u32> {
 pub fn update_neighbor_list(
     mut list: ResMut<NeighborList>,
     cache: Res<ParticleCache>,
-    moved: Res<MovedSinceBuild>,
+    mut moved: ResMut<MovedSinceBuild>,
     walls: Res<crate::geometry::Walls>,
 ) {
     list.remap = None;
     let rebuild = list.must_rebuild(cache.len()) || {
-        let moved_sq = match moved.valid_for {
-            Some(v) if v == (cache.last_changed(), list.builds) => moved.moved_sq,
-            _ => list.moved_sq(&cache.pos),
-        };
-        list.skin_closed(moved_sq, &walls)
+        if moved.valid_for != Some((cache.last_changed(), list.builds)) {
+            list.scan_moved(&cache.pos, &mut moved.blocks);
+        }
+        list.skin_closed(&moved.blocks, &cache.pos, &cache.radius, &walls)
     };
     if rebuild {
         list.rebuild(&cache.pos, &cache.radius);
@@ -474,7 +595,7 @@ mod tests {
         let mut list = NeighborList::with_skin(skin);
         let (mut builds, mut touching_seen) = (0, 0);
         for _ in 0..600 {
-            if list.needs_rebuild(&pos, &walls) {
+            if list.needs_rebuild(&pos, &radius, &walls) {
                 list.rebuild(&pos, &radius);
                 builds += 1;
             }
@@ -494,9 +615,134 @@ mod tests {
         // one grain alone moves 0.9 skin: no pair can have closed the skin yet
         list.rebuild(&pos, &radius);
         pos[0].x += 0.9 * list.skin_m;
-        assert!(!list.needs_rebuild(&pos, &walls));
+        assert!(!list.needs_rebuild(&pos, &radius, &walls));
         pos[1].x += 0.1 * list.skin_m;
-        assert!(list.needs_rebuild(&pos, &walls), "0.9 + 0.1 skin: a left-out pair may touch");
+        assert!(list.needs_rebuild(&pos, &radius, &walls), "0.9 + 0.1 skin: a left-out pair may touch");
+    }
+
+    /// A slow bed (2 mm/s) with fast grains in it: a co-moving cluster of 30 (1 m/s, one direction), eight
+    /// pairs flying at each other from just over the skin apart, and ten loners crossing the bed at 1.5 m/s
+    /// — the case the fast-grain bound is for, which the cloud above (every grain fast, blocks overflowing)
+    /// hardly reaches. Every touching pair of every step is in the list (brute force), the bound spares
+    /// rebuilds the two-largest rule would have made, and the cluster alone, moving 0.8 skin, does not
+    /// rebuild the list.
+    #[test]
+    fn fast_grains_in_a_slow_bed_are_never_missed() {
+        let mut s = 4242u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (skin, r, dt) = (0.00225, 0.0045, 2e-5);
+        let (mut pos, mut vel, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        // the bed: a loose lattice, spacing 2r + 1.5 skin, jiggling slowly
+        for k in 0..500 {
+            let g = DVec3::new((k % 10) as f64, (k / 10 % 10) as f64, (k / 100) as f64);
+            pos.push(g * (2.0 * r + 1.5 * skin));
+            vel.push(DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.004);
+            radius.push(r);
+        }
+        // the cluster: above the bed, grains 2r + 0.5 skin apart, all at the same velocity
+        let cluster = pos.len();
+        for k in 0..30 {
+            let g = DVec3::new((k % 5) as f64, (k / 5 % 3) as f64, (k / 15) as f64);
+            pos.push(DVec3::new(0.0, 0.0, 0.2) + g * (2.0 * r + 0.5 * skin));
+            vel.push(DVec3::new(1.0, 0.3, 0.0));
+            radius.push(r);
+        }
+        // head-on pairs beside the bed, and loners through it
+        for k in 0..8 {
+            let centre = DVec3::new(-0.1, 0.03 * k as f64, 0.0);
+            let half = 0.5 * (2.0 * r + 1.01 * skin);
+            pos.extend([centre - DVec3::X * half, centre + DVec3::X * half]);
+            vel.extend([DVec3::X, -DVec3::X]);
+            radius.extend([r, r]);
+        }
+        for k in 0..10 {
+            pos.push(DVec3::new(-0.02, 0.003 + 0.0137 * k as f64, 0.004 + 0.0131 * (k % 4) as f64));
+            vel.push(DVec3::new(1.5, 0.02 * k as f64, 0.0));
+            radius.push(r);
+        }
+        let n = pos.len();
+        let walls = crate::geometry::Walls::default();
+        let mut list = NeighborList::with_skin(skin);
+        let (mut builds, mut two_largest_would, mut touching_seen) = (0, 0, 0);
+        for _ in 0..400 {
+            if list.needs_rebuild(&pos, &radius, &walls) {
+                list.rebuild(&pos, &radius);
+                builds += 1;
+            } else {
+                let mut blocks = Vec::new();
+                list.scan_moved(&pos, &mut blocks);
+                let top = blocks.iter().fold(TopTwo::default(), |t, b| t.merge(b.top));
+                two_largest_would += usize::from(top.0.sqrt() + top.1.sqrt() >= skin);
+            }
+            for i in 0..n {
+                for j in i + 1..n {
+                    if (pos[i] - pos[j]).length() <= radius[i] + radius[j] {
+                        touching_seen += 1;
+                        assert!(list.pairs.binary_search(&[i as u32, j as u32]).is_ok(), "touching pair ({i}, {j}) not in the list");
+                    }
+                }
+            }
+            for (x, v) in pos.iter_mut().zip(&vel) {
+                *x += *v * dt;
+            }
+        }
+        assert!(touching_seen > 100 && builds > 5, "the test must see contacts and rebuilds: {touching_seen}, {builds}");
+        assert!(two_largest_would > 50, "the fast-grain bound must spare rebuilds: {two_largest_would} steps");
+        // the cluster alone moves 0.8 skin: fast, but its grains keep their distances
+        let (mut pos, vel) = (pos, vel);
+        list.rebuild(&pos, &radius);
+        for (k, x) in pos.iter_mut().enumerate() {
+            *x += if (cluster..cluster + 30).contains(&k) { vel[k].normalize() * 0.8 * skin } else { DVec3::ZERO };
+        }
+        assert!(!list.needs_rebuild(&pos, &radius, &walls), "a cluster moving together needs no rebuild");
+        pos[cluster].x += 0.1 * skin;
+        assert!(list.needs_rebuild(&pos, &radius, &walls), "0.9 skin with slow grains about: a left-out pair may touch");
+    }
+
+    /// A fast grain and an agitator part closing on each other, the part left out of the grain's list: the
+    /// grain moves 0.5 skin and the part 0.55 skin before they touch, so neither bound alone (d₁ + θ,
+    /// θ + d_a) asks for a rebuild, and only the exact query of the grain's unlisted parts sees the part
+    /// arrive. At every step where they overlap, the part must be in the grain's list.
+    #[test]
+    fn a_fast_grain_meets_an_unlisted_part_closing_on_it() {
+        use crate::geometry::{Shape, WallEntry, WallKind, Walls};
+        let (skin, r) = (0.002, 0.004);
+        let plate_at = |x: f64| WallEntry {
+            shape: Shape::Plate { center: DVec3::new(x, 0.0, 0.05), e1: DVec3::Y, half1_m: 0.05, e2: DVec3::Z, half2_m: 0.05 },
+            material: 0,
+            kind: WallKind::Blade,
+            omega_rad_per_s: 0.0,
+            x_range_m: [-0.01, 0.01],
+            rho_max_m: 0.12,
+            face_normal: DVec3::X,
+        };
+        let mut walls = Walls { list: vec![plate_at(0.0)], ..Default::default() };
+        walls.rebuild_bins(r + skin);
+        // the part's motion bound d_a = |Δθ|·reach: the angle stands for the distance the plate has moved
+        let reach = walls.agitator_reach_m;
+        let mut pos = vec![DVec3::new(-(r + 1.05 * skin), 0.0, 0.05)];
+        let radius = vec![r];
+        let mut list = NeighborList::with_skin(skin);
+        let (mut plate_x, mut overlaps, mut builds) = (0.0, 0, 0);
+        for step in 0..40 {
+            if list.needs_rebuild(&pos, &radius, &walls) {
+                list.rebuild(&pos, &radius);
+                list.find_agitator_parts(&pos, &radius, &walls);
+                builds += 1;
+            }
+            if walls.list[0].shape.nearest(pos[0]).gap_m < r {
+                overlaps += 1;
+                assert_eq!(list.agitator_near(0), &[0], "step {step}: the grain overlaps the part, which it does not list");
+            }
+            pos[0].x += 0.02 * skin;
+            plate_x -= 0.022 * skin;
+            walls.list[0] = plate_at(plate_x);
+            walls.agitator_angle_rad = -plate_x / reach;
+        }
+        assert!(overlaps > 5 && builds == 2, "the grain must reach the part after one build: {overlaps} overlaps, {builds} builds");
     }
 
     /// Across the merge's chunks (lists of ~10⁴ pairs), every slot is the old list's index of its pair.

@@ -15,7 +15,7 @@ use bevy_ecs::system::SystemChangeTick;
 use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 
-use crate::collision::neighbor_list::{MovedSinceBuild, TopTwo};
+use crate::collision::neighbor_list::{MOVED_BLOCK, MovedBlock, MovedSinceBuild};
 use crate::collision::{BODY1, NeighborList, PairContacts, WallContacts};
 use crate::dynamics::StepControl;
 use crate::measurement::Health;
@@ -59,8 +59,9 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     DQuat::from_xyzw(a.x, a.y, a.z, c)
 }
 
-/// Particles per parallel task of the leapfrog.
-const BLOCK: usize = 128;
+/// Particles per parallel task of the leapfrog (each task also summarises its displacements for the
+/// rebuild check, [`MovedBlock`]).
+const BLOCK: usize = MOVED_BLOCK;
 /// Particles advanced side by side in [`advance_lanes`].
 const LANES: usize = 4;
 
@@ -188,14 +189,6 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
     bad
 }
 
-/// The smaller of two optional particle indices (None counts as none found).
-fn option_min(a: Option<usize>, b: Option<usize>) -> Option<usize> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
-    }
-}
-
 /// Below this h² = (|ω|dt/2)² the rotation's half-angle sine and cosine come from their series.
 const SERIES_LIMIT: f64 = 1e-4;
 
@@ -269,10 +262,13 @@ pub fn integrate_leapfrog(
         *f_out = f;
         *t_out = t;
     });
-    // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`), each block then folding its
-    //    particles' squared displacements since the Verlet build (when the build has these particles).
+    // 2. Leapfrog, in place, in blocks of particles (see `advance_lanes`), each block then summarising its
+    //    particles' displacements since the Verlet build (when the build has these particles).
     let at_build: &[DVec3] = if list.pos_at_build.len() == c.len() { &list.pos_at_build } else { &[] };
-    let (bad, moved_sq) = (
+    let fast_sq = list.fast_sq();
+    let moved = &mut *moved;
+    moved.blocks.resize(c.len().div_ceil(BLOCK), MovedBlock::default());
+    let bad = (
         c.pos.par_chunks_mut(BLOCK),
         c.vel.par_chunks_mut(BLOCK),
         c.ang_vel.par_chunks_mut(BLOCK),
@@ -282,10 +278,11 @@ pub fn integrate_leapfrog(
         c.mass.par_chunks(BLOCK),
         c.inertia.par_chunks(BLOCK),
         c.kinematic.par_chunks(BLOCK),
+        moved.blocks.par_iter_mut(),
     )
         .into_par_iter()
         .enumerate()
-        .map(|(b, (x, v, w, q, f, t, m, i, k))| {
+        .filter_map(|(b, (x, v, w, q, f, t, m, i, k, summary))| {
             let mut bad = None;
             for l in (0..x.len()).step_by(LANES) {
                 let e = (l + LANES).min(x.len());
@@ -296,11 +293,11 @@ pub fn integrate_leapfrog(
                 }
             }
             let built = at_build.get(b * BLOCK..b * BLOCK + x.len()).unwrap_or(&[]);
-            let moved = x.iter().zip(built).fold(TopTwo::default(), |t, (x, x0)| t.with((*x - *x0).length_squared()));
-            (bad, moved)
+            *summary = MovedBlock::of(x, built, b * BLOCK, fast_sq);
+            bad
         })
-        .reduce(|| (None, TopTwo::default()), |a, b| (option_min(a.0, b.0), a.1.merge(b.1)));
-    *moved = MovedSinceBuild { moved_sq, valid_for: (!at_build.is_empty()).then(|| (ticks.this_run(), list.builds)) };
+        .min();
+    moved.valid_for = (!at_build.is_empty()).then(|| (ticks.this_run(), list.builds));
     if let Some(p) = bad {
         health.fail(format!(
             "particle {p} has a non-finite state after integration (x = {}, v = {}, F = {})",
