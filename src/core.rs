@@ -4,8 +4,8 @@
 //! # Steps
 //! The core adds one or more systems to each step set (see [`crate::schedule`]):
 //! `Phase`: `apply_phase` · `Gather`: `gather_particles` · `Kinematics`: `place_walls` ·
-//! `BroadPhase`: `update_neighbor_list` → `remap_pair_contacts` · `NarrowPhase`: `detect_pair_contacts`
-//! → `detect_wall_contacts` · `Integrate`: `integrate_leapfrog` → `rotate_agitator` · `Scatter`:
+//! `BroadPhase`: `update_neighbor_list` → `remap_pair_contacts` · `NarrowPhase`: `detect_contacts`
+//! (`detect_pair_contacts` and `detect_wall_contacts` side by side) · `Integrate`: `integrate_leapfrog` → `rotate_agitator` · `Scatter`:
 //! `scatter_particles` (with `StateWriteBack::EveryStep`) · `Measure`: `measure_agitator_torque` → `log_power`
 //! → `measure_bed` · `Last`: `advance_clock`. The contact law plugin adds the `Bonds` and `Forces` systems.
 //! `Sim::write_back` (after each `run_steps`): `gather_particles` → `scatter_particles` (by default).
@@ -13,7 +13,7 @@
 use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 
-use crate::collision::narrow_phase::{detect_pair_contacts, detect_wall_contacts, remap_pair_contacts};
+use crate::collision::narrow_phase::{detect_contacts, remap_pair_contacts};
 use crate::collision::neighbor_list::{MovedSinceBuild, update_neighbor_list};
 use crate::collision::{NeighborList, PairContacts, WallContacts};
 use crate::dynamics::agitator::{place_walls, rotate_agitator};
@@ -81,7 +81,7 @@ impl SimPlugin for CorePlugin {
             gather_particles.in_set(StepSystems::Gather),
             place_walls.in_set(StepSystems::Kinematics),
             (update_neighbor_list, remap_pair_contacts).chain().in_set(StepSystems::BroadPhase),
-            (detect_pair_contacts, detect_wall_contacts).chain().in_set(StepSystems::NarrowPhase),
+            detect_contacts.in_set(StepSystems::NarrowPhase),
             (integrate_leapfrog, rotate_agitator).chain().in_set(StepSystems::Integrate),
             scatter_particles.in_set(StepSystems::Scatter).run_if(resource_equals(StateWriteBack::EveryStep)),
             (measure_agitator_torque, log_power, measure_bed).chain().in_set(StepSystems::Measure),

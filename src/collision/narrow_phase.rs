@@ -67,8 +67,26 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
 /// one becomes a new contact when its pair touches again), then append the candidates that touch for
 /// the first time since the last rebuild, in slot order.
 pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>) {
-    let c = &*cache;
-    let pc = &mut *pc;
+    pair_contacts(&list, &cache, &mut pc);
+}
+
+/// Both detections (set `NarrowPhase`), side by side: [`detect_pair_contacts`] and [`detect_wall_contacts`]
+/// read the same state and write disjoint lists, and each has serial stretches (the pair appends, the wall
+/// list's assembly) in which the other's tasks keep the second thread busy.
+pub fn detect_contacts(
+    walls: Res<Walls>,
+    list: Res<NeighborList>,
+    cache: Res<ParticleCache>,
+    mut pc: ResMut<PairContacts>,
+    mut wc: ResMut<WallContacts>,
+    mut scratch: Local<WallScratch>,
+) {
+    let (list, cache) = (&*list, &*cache);
+    rayon::join(|| pair_contacts(list, cache, &mut pc), || wall_contacts(&walls, list, cache, &mut wc, &mut scratch));
+}
+
+/// The body of [`detect_pair_contacts`].
+fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) {
     // Geometry of a pair (i, j) that touches: normal from i to j, overlap; None when apart.
     let touching = |pair: &[u32; 2]| {
         let (i, j) = (pair[0] as usize, pair[1] as usize);
@@ -170,7 +188,11 @@ pub fn detect_wall_contacts(
     mut wc: ResMut<WallContacts>,
     mut scratch: Local<WallScratch>,
 ) {
-    let c = &*cache;
+    wall_contacts(&walls, &list, &cache, &mut wc, &mut scratch);
+}
+
+/// The body of [`detect_wall_contacts`].
+fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut WallContacts, scratch: &mut WallScratch) {
     let n = c.len();
     let chunks = &mut scratch.chunks;
     chunks.resize_with(n.div_ceil(WALL_CHUNK), Vec::new);

@@ -165,8 +165,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
             remap_history::<L>.in_set(StepSystems::BroadPhase).after(crate::collision::narrow_phase::remap_pair_contacts),
             align_history::<L>
                 .in_set(StepSystems::NarrowPhase)
-                .after(crate::collision::narrow_phase::detect_wall_contacts)
-                .after(crate::collision::narrow_phase::detect_pair_contacts),
+                .after(crate::collision::narrow_phase::detect_contacts),
             crate::bonds::lifecycle::init_contacts_and_bonds::<L>.in_set(StepSystems::Bonds),
             apply_contact_law::<L>.in_set(StepSystems::Forces),
         ));
