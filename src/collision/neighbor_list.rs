@@ -309,13 +309,6 @@ pub struct MovedSinceBuild {
     pub valid_for: Option<(bevy_ecs::change_detection::Tick, u64)>,
 }
 
-impl MovedSinceBuild {
-    /// The two largest squared displacements of all blocks.
-    pub fn top(&self) -> TopTwo {
-        self.blocks.iter().fold(TopTwo::default(), |t, b| t.merge(b.top))
-    }
-}
-
 /// The uniform grid: particles sorted by cell.
 struct CellGrid {
     origin: DVec3,
