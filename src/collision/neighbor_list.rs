@@ -558,6 +558,21 @@ mod tests {
         assert_eq!(merge_remap(&old, &new), vec![0, NO_SLOT, 2, NO_SLOT]);
     }
 
+    /// Brute force: every touching pair is in the list (panics naming the first that is not); the number of
+    /// touching pairs.
+    fn every_touching_pair_listed(list: &NeighborList, pos: &[DVec3], radius: &[f64]) -> usize {
+        let mut touching = 0;
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if (pos[i] - pos[j]).length() <= radius[i] + radius[j] {
+                    touching += 1;
+                    assert!(list.pairs.binary_search(&[i as u32, j as u32]).is_ok(), "touching pair ({i}, {j}) not in the list");
+                }
+            }
+        }
+        touching
+    }
+
     /// Particles flying ballistically, the list rebuilt only when `needs_rebuild` says so: every touching
     /// pair of every step is in the list (brute force). A slow cloud, and eight head-on pairs, the fastest
     /// particles, starting just over the skin apart: a rule that waited longer (one displacement reaching
@@ -583,7 +598,6 @@ mod tests {
             pos.extend([centre - dir * half, centre + dir * half]);
             vel.extend([dir * 2.0, -dir * 2.0]);
         }
-        let n = pos.len();
         let walls = crate::geometry::Walls::default();
         let mut list = NeighborList::with_skin(skin);
         let (mut builds, mut touching_seen) = (0, 0);
@@ -592,14 +606,7 @@ mod tests {
                 list.rebuild(&pos, &radius);
                 builds += 1;
             }
-            for i in 0..n {
-                for j in i + 1..n {
-                    if (pos[i] - pos[j]).length() <= radius[i] + radius[j] {
-                        touching_seen += 1;
-                        assert!(list.pairs.binary_search(&[i as u32, j as u32]).is_ok(), "touching pair ({i}, {j}) not in the list");
-                    }
-                }
-            }
+            touching_seen += every_touching_pair_listed(&list, &pos, &radius);
             for (x, v) in pos.iter_mut().zip(&vel) {
                 *x += *v * 5e-5;
             }
@@ -656,7 +663,6 @@ mod tests {
             vel.push(DVec3::new(1.5, 0.02 * k as f64, 0.0));
             radius.push(r);
         }
-        let n = pos.len();
         let walls = crate::geometry::Walls::default();
         let mut list = NeighborList::with_skin(skin);
         let (mut builds, mut two_largest_would, mut touching_seen) = (0, 0, 0);
@@ -670,14 +676,7 @@ mod tests {
                 let top = blocks.iter().fold(TopTwo::default(), |t, b| t.merge(b.top));
                 two_largest_would += usize::from(top.0.sqrt() + top.1.sqrt() >= skin);
             }
-            for i in 0..n {
-                for j in i + 1..n {
-                    if (pos[i] - pos[j]).length() <= radius[i] + radius[j] {
-                        touching_seen += 1;
-                        assert!(list.pairs.binary_search(&[i as u32, j as u32]).is_ok(), "touching pair ({i}, {j}) not in the list");
-                    }
-                }
-            }
+            touching_seen += every_touching_pair_listed(&list, &pos, &radius);
             for (x, v) in pos.iter_mut().zip(&vel) {
                 *x += *v * dt;
             }
