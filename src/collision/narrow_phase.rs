@@ -70,6 +70,23 @@ pub fn detect_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, 
     pair_contacts(&list, &cache, &mut pc);
 }
 
+/// Geometry of a pair (i, j) that touches: normal from i to j, overlap; None when apart. (A function, always
+/// inlined: as a closure it was called out of line from the pair loops, its 40-byte result through memory.)
+#[inline(always)]
+fn touching(c: &ParticleCache, pair: &[u32; 2]) -> Option<(DVec3, f64)> {
+    let (i, j) = (pair[0] as usize, pair[1] as usize);
+    pair_normal_overlap(c.pos[i], c.pos[j], c.radius[i] + c.radius[j], true)
+}
+
+/// Whether [`touching`] finds the pair touching, without its square root and divisions: the same comparison
+/// (a NaN distance touches in both).
+#[inline(always)]
+fn touches(c: &ParticleCache, pair: &[u32; 2]) -> bool {
+    let (i, j) = (pair[0] as usize, pair[1] as usize);
+    let r_sum = c.radius[i] + c.radius[j];
+    !((c.pos[j] - c.pos[i]).length_squared() > r_sum * r_sum)
+}
+
 /// Both detections (set `NarrowPhase`), side by side: [`detect_pair_contacts`] and [`detect_wall_contacts`]
 /// read the same state and write disjoint lists, and each has serial stretches (the pair appends, the wall
 /// list's assembly) in which the other's tasks keep the second thread busy.
@@ -87,11 +104,7 @@ pub fn detect_contacts(
 
 /// The body of [`detect_pair_contacts`].
 fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) {
-    // Geometry of a pair (i, j) that touches: normal from i to j, overlap; None when apart.
-    let touching = |pair: &[u32; 2]| {
-        let (i, j) = (pair[0] as usize, pair[1] as usize);
-        pair_normal_overlap(c.pos[i], c.pos[j], c.radius[i] + c.radius[j], true)
-    };
+    let touching = |pair: &[u32; 2]| touching(c, pair);
     // A real contact stays real until the law ends it, and its geometry is the law pass's (it needs last
     // step's normal, which the entry holds until then): here it only stops being new. An entry without a
     // contact (ended, or held by an effect) becomes a new contact when its pair touches again.
@@ -134,7 +147,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
             .map(|(chunk, (pairs, of_slot))| {
                 let mut out = Vec::new();
                 for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                    if e == NO_ENTRY && touching(pair).is_some() {
+                    if e == NO_ENTRY && touches(c, pair) {
                         out.push((chunk * FRESH_CHUNK + k) as u32);
                     }
                 }
