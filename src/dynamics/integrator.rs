@@ -7,8 +7,8 @@
 //! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
 //!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
 //! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation);
-//! - and, while the new positions are at hand, the two largest |x − x_build|² since the last Verlet build
-//!   ([`MovedSinceBuild`]), for the next step's rebuild check.
+//! - and, while the new positions are at hand, each block's displacements since the last Verlet build (the
+//!   two largest |x − x_build|² and the fast grains, [`MovedSinceBuild`]), for the next step's rebuild check.
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemChangeTick;
