@@ -79,8 +79,9 @@ fn touching(c: &ParticleCache, pair: &[u32; 2]) -> Option<(DVec3, f64)> {
 }
 
 /// Whether [`touching`] finds the pair touching, without its square root and divisions: the same comparison
-/// (a NaN distance touches in both).
+/// (a NaN distance touches in both; hence the negated `>`).
 #[inline(always)]
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn touches(c: &ParticleCache, pair: &[u32; 2]) -> bool {
     let (i, j) = (pair[0] as usize, pair[1] as usize);
     let r_sum = c.radius[i] + c.radius[j];

@@ -67,6 +67,7 @@ impl NeighborList {
     ///   |Δx_i − Δx_j| < g_ij (Δx: displacement vectors; g_ij from the build's positions), and every fast
     ///   grain with d_i + d_a ≥ s is clear, now, of every agitator part it does not list (the exact query,
     ///   on the positions the narrow phase uses next).
+    ///
     /// The grains a blade flings move far, but hardly towards each other: on the drum at 0.95 rev/s the two
     /// largest displacements at a rebuild were always two such grains, ~0.5 s each, and the first bound
     /// alone rebuilt the list every 18.3 steps; with the second, every 29.0. (The usual criterion, some
