@@ -105,7 +105,6 @@ pub fn detect_contacts(
 
 /// The body of [`detect_pair_contacts`].
 fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) {
-    let touching = |pair: &[u32; 2]| touching(c, pair);
     // A real contact stays real until the law ends it, and its geometry is the law pass's (it needs last
     // step's normal, which the entry holds until then): here it only stops being new. An entry without a
     // contact (ended, or held by an effect) becomes a new contact when its pair touches again.
@@ -121,7 +120,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
                 for (k, ((pair, touch), contact)) in pairs.iter().zip(touch.iter_mut()).zip(contact.iter_mut()).enumerate() {
                     if touch.is_real() {
                         *touch = Touch::Existing;
-                    } else if let Some((normal, overlap_m)) = touching(pair) {
+                    } else if let Some((normal, overlap_m)) = touching(c, pair) {
                         *touch = Touch::New;
                         *contact = PairPoint { normal, overlap_m };
                         out.push((chunk * ENTRY_CHUNK + k) as u32);
@@ -165,7 +164,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     pc.reserve(fresh.iter().map(Vec::len).sum());
     for slot in fresh.into_iter().flatten() {
         let pair = list.pairs[slot as usize];
-        let (normal, overlap_m) = touching(&pair).expect("the scan found this pair touching: same inputs, same result");
+        let (normal, overlap_m) = touching(c, &pair).expect("the scan found this pair touching: same inputs, same result");
         let e = pc.push(pair, Touch::New, PairPoint { normal, overlap_m });
         pc.of_slot[slot as usize] = e;
     }
