@@ -524,16 +524,21 @@ pub fn update_neighbor_list(
 mod tests {
     use super::*;
 
+    /// A seeded stream of uniform numbers in [0, 1) (a 64-bit LCG's top 53 bits): the tests' random clouds.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     /// The grid must find exactly the pairs a brute-force O(n²) search finds.
     #[test]
     fn cell_grid_matches_brute_force() {
         let mut pos = Vec::new();
         let mut radius = Vec::new();
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(12345);
         for _ in 0..600 {
             pos.push(DVec3::new(rnd() * 0.1, rnd() * 0.05, rnd() * 0.08));
             radius.push(0.0045 + 0.001 * rnd());
@@ -581,11 +586,7 @@ mod tests {
     /// rebuild the list (the skin/2 rule would have).
     #[test]
     fn rebuild_rule_never_misses_a_touching_pair() {
-        let mut s = 777u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(777);
         let skin = 0.00225;
         let cloud = 400;
         let mut radius: Vec<f64> = (0..cloud).map(|_| 0.0045 + 0.001 * rnd()).collect();
@@ -629,11 +630,7 @@ mod tests {
     /// rebuild the list.
     #[test]
     fn fast_grains_in_a_slow_bed_are_never_missed() {
-        let mut s = 4242u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(4242);
         let (skin, r, dt) = (0.00225, 0.0045, 2e-5);
         let (mut pos, mut vel, mut radius) = (Vec::new(), Vec::new(), Vec::new());
         // the bed: a loose lattice, spacing 2r + 1.5 skin, jiggling slowly
