@@ -335,7 +335,7 @@ impl PairIncidence {
 
     /// Index every entry: count, leave free places, fill in entry order, then order each particle's
     /// incidences by partner (already so when the entries are sorted by pair, as after a rebuild).
-    fn build(&mut self, pairs: &[[u32; 2]], n: usize) {
+    pub fn build(&mut self, pairs: &[[u32; 2]], n: usize) {
         assert!(pairs.len() < BODY1 as usize, "more than 2^31 pair entries");
         let mut start = vec![0u32; n + 1];
         for &[i, j] in pairs {

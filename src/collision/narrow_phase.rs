@@ -18,7 +18,7 @@ use crate::particles::ParticleCache;
 
 /// After a Verlet rebuild, rebuild the pair entries in the new slot order (set `BroadPhase`, after the
 /// rebuild): real and held entries follow their pair; ended ones are dropped.
-pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>, mut health: ResMut<Health>) {
+pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>, mut health: ResMut<Health>) {
     pc.remap = None;
     let Some(remap) = &list.remap else { return };
     let pc = &mut *pc;
@@ -34,22 +34,23 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, mut pc: ResMut<PairContacts>
         }
     }
     let old_real = pc.count_real();
-    // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak)
-    // (two halves side by side: this is serial work of every rebuild)
-    let (pair, touch, held, contact, out) = (&mut pc.pair, &mut pc.touch, &mut pc.held, &mut pc.contact, &mut pc.out);
+    // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak); the pairs
+    //    first, then the force reduction's index of the reordered entries beside the other arrays' reorders
+    //    (each is serial work of every rebuild: side by side, neither thread waits for the other's).
+    let (pair, touch, held, contact, out, incidence) =
+        (&mut pc.pair, &mut pc.touch, &mut pc.held, &mut pc.contact, &mut pc.out, &mut pc.incidence);
+    gather_in_place(pair, &from, room);
+    let pair = &*pair;
     rayon::join(
+        || incidence.build(pair, cache.len()),
         || {
-            gather_in_place(pair, &from, room);
             gather_in_place(touch, &from, room);
             gather_in_place(held, &from, room);
-        },
-        || {
             gather_in_place(contact, &from, room);
             gather_in_place(out, &from, room);
         },
     );
     pc.of_slot = of_slot;
-    pc.incidence.invalidate();
     let new_real = pc.count_real();
     pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {

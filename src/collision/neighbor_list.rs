@@ -118,10 +118,19 @@ impl NeighborList {
         if blocks.iter().any(|b| b.overflow) || d1 + theta + margin >= s || theta + agitator_m + margin >= s {
             return true;
         }
-        // Fastest first: the pairs with d_i + d_j ≥ s (the only ones that may have closed a left-out gap) are
-        // then the first few of each row — a few dozen of the drum's ~100 fast grains' 5 000 pairs.
-        let d = |i: u32| (pos[i as usize] - self.pos_at_build[i as usize]).length();
-        let mut fast: Vec<(u32, f64)> = blocks.iter().flat_map(|b| b.fast[..b.count as usize].iter().map(|&i| (i, d(i)))).collect();
+        // Only a grain with d_i + d₁ ≥ s can be in a pair with d_i + d_j ≥ s (the only pairs that may have closed
+        // a left-out gap), and only one with d_i + d_a ≥ s can have met an unlisted part: the others are left out
+        // before the sort (they were most of the drum's fast grains, and the sort most of this check's time).
+        // Fastest first: the pairs to examine are then the first few of each row.
+        let may_close = |di: f64| di + d1 + margin >= s || di + agitator_m + margin >= s;
+        let mut fast: Vec<(u32, f64)> = Vec::with_capacity(blocks.iter().map(|b| b.count as usize).sum());
+        for b in blocks {
+            for (&i, &di) in b.fast[..b.count as usize].iter().zip(&b.fast_m) {
+                if may_close(di) {
+                    fast.push((i, di));
+                }
+            }
+        }
         fast.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
         // A fast grain that, with the agitator's turn, may have closed the reach to a part it does not list:
         // its gap to every such part, now (the positions the narrow phase is about to use), must be open.
@@ -259,11 +268,14 @@ pub const MOVED_BLOCK: usize = 128;
 const FAST_PER_BLOCK: usize = 64;
 
 /// What the rebuild check needs of a block of [`MOVED_BLOCK`] particles: its two largest squared
-/// displacements since the build, and its fast grains, ascending.
+/// displacements since the build, and its fast grains, ascending, with their displacements.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MovedBlock {
     pub top: TopTwo,
     pub fast: [u32; FAST_PER_BLOCK],
+    /// `fast[k]`'s displacement |x − x_build| \[m\] (computed here, in the integrator's parallel blocks,
+    /// not in the serial check: the check then reads no position of a fast grain).
+    pub fast_m: [f64; FAST_PER_BLOCK],
     pub count: u8,
     /// More than [`FAST_PER_BLOCK`] fast grains.
     pub overflow: bool,
@@ -271,7 +283,7 @@ pub struct MovedBlock {
 
 impl Default for MovedBlock {
     fn default() -> Self {
-        Self { top: TopTwo::default(), fast: [0; FAST_PER_BLOCK], count: 0, overflow: false }
+        Self { top: TopTwo::default(), fast: [0; FAST_PER_BLOCK], fast_m: [0.0; FAST_PER_BLOCK], count: 0, overflow: false }
     }
 }
 
@@ -287,6 +299,8 @@ impl MovedBlock {
             if d2 >= fast_sq {
                 if (b.count as usize) < FAST_PER_BLOCK {
                     b.fast[b.count as usize] = (first + k) as u32;
+                    // glam's `length()` is the square root of `length_squared()`: the bits of (x − x0).length()
+                    b.fast_m[b.count as usize] = d2.sqrt();
                     b.count += 1;
                 } else {
                     b.overflow = true;
