@@ -211,7 +211,8 @@ fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut
     let chunks = &mut scratch.chunks;
     chunks.resize_with(n.div_ceil(WALL_CHUNK), Vec::new);
     let old = &*wc;
-    chunks.par_iter_mut().enumerate().for_each(|(chunk, out)| {
+    // tasks of at most 2 chunks (`sim::with_helpers_awake`)
+    chunks.par_iter_mut().enumerate().with_max_len(2).for_each(|(chunk, out)| {
         out.clear();
         for p in chunk * WALL_CHUNK..((chunk + 1) * WALL_CHUNK).min(n) {
             let near_mask = list.static_near.get(p).copied().unwrap_or(u8::MAX);

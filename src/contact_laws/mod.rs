@@ -407,10 +407,13 @@ pub fn apply_contact_law<L: ContactLaw>(
         )
             .into_par_iter()
             .enumerate()
-            // Tasks of 256 entries (~14 on the drum, not 2 of 1024): a worker that wakes late still finds work
-            // to take, instead of the caller running both halves (2-thread drum bench 6.41–7.05 M
-            // particle-steps/s against 5.45–6.56 M).
+            // Tasks of 256 entries (~20 on the drum): a worker that wakes late still finds work to take, instead
+            // of the caller running both halves (2-thread drum bench 6.41–7.05 M particle-steps/s against
+            // 5.45–6.56 M with tasks of 1024). The upper bound too: rayon splits a task only log₂(threads) times
+            // unless it is stolen, so without it the caller's last task was a quarter of the pass (~40 µs of a
+            // drum step) that the other thread could not share (`sim::with_helpers_awake`).
             .with_min_len(256 / GEOM_BLOCK)
+            .with_max_len(256 / GEOM_BLOCK)
             .map(|(block, (pairs, touch, cps, hs, outs))| {
                 let mut prev = [None; GEOM_BLOCK];
                 for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
