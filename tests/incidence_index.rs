@@ -3,27 +3,17 @@
 //! every step it must list, for every particle, exactly what a fresh build from the entries lists, in the
 //! same order (the order fixes the summation, so the bits of every force).
 
+mod common;
+
 use glam::DVec3;
 use grist::collision::{NeighborList, PairContacts, PairIncidence};
-use grist::contact_laws::{
-    ContactLawPlugin,
-    coh_frict::{CohFrict, CohFrictParams},
-};
-use grist::core::{CoreConfig, ParticleInit};
-use grist::materials::Material;
+use grist::core::ParticleInit;
 
 const R: f64 = 0.005;
 
 #[test]
 fn the_index_kept_across_rebuilds_is_a_fresh_builds() {
-    let mut sim = grist::Sim::with_core(CoreConfig {
-        dt_s: 1e-4,
-        gravity_m_s2: DVec3::ZERO,
-        skin_factor: 0.5,
-        max_overlap_ratio: 0.5,
-        materials: vec![Material::frictional("grain", 2092.0, 20e6, 0.3, 40.3)],
-    });
-    sim.add_plugin(&ContactLawPlugin::<CohFrict>::new(CohFrictParams::default()));
+    let mut sim = common::coh_frict_sim(1e-4, DVec3::ZERO);
     // 125 spheres on a lattice just wider than their diameter, each flying its own way: they collide,
     // rebound and meet new neighbours, so contacts appear between rebuilds and the list rebuilds often.
     let n = 125;
