@@ -132,9 +132,9 @@ impl Sim {
 /// Task sizes: rayon splits a parallel loop's range log₂(threads) times unless a piece is stolen (then again),
 /// whatever its `with_min_len`, so on 2 threads the caller's own pieces were a quarter of a loop each, and at
 /// a loop's end the other thread waited through the caller's last one. The law pass and the wall detection
-/// therefore also cap their tasks (`with_max_len`): `--profile` at 2 threads, three batches of 5–6 rounds,
-/// Forces 104–108 against 108–114 µs a drum step, NarrowPhase 51–53 against 53–55 (small, but in every batch;
-/// the same caps on the reduction and the leapfrog made Integrate 1–3 µs slower, not kept).
+/// therefore also cap their tasks (`with_max_len`): `--profile` at 2 threads, four batches of 5–6 rounds against
+/// the code before, Forces lower in all four by 0.6–6.4 µs a drum step, NarrowPhase in two of three by ~1.7 µs
+/// (small; the same caps on the reduction and the leapfrog made Integrate 1–3 µs slower, not kept).
 ///
 /// `work` starts only once every helper has started. Otherwise a worker could steal a piece of `work` first
 /// and pick up its helper while waiting inside that piece: the helper would spin until `work` ends, and

@@ -274,7 +274,7 @@ pub struct MovedBlock {
     pub top: TopTwo,
     pub fast: [u32; FAST_PER_BLOCK],
     /// `fast[k]`'s displacement |x − x_build| \[m\] (computed here, in the integrator's parallel blocks,
-    /// not in the serial check: the check then reads no position of a fast grain).
+    /// not in the serial check, which then lists and sorts the fast grains without reading a position).
     pub fast_m: [f64; FAST_PER_BLOCK],
     pub count: u8,
     /// More than [`FAST_PER_BLOCK`] fast grains.
