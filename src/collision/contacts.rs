@@ -287,11 +287,6 @@ impl PairIncidence {
         &self.items[a..a + self.len[p] as usize]
     }
 
-    /// Forget the index (the entries were re-sorted or replaced).
-    pub fn invalidate(&mut self) {
-        self.covered = None;
-    }
-
     /// Index the entries of `pairs` for `n` particles (see [`PairContacts::update_incidence`]).
     pub fn update(&mut self, pairs: &[[u32; 2]], n: usize) {
         match self.covered {
@@ -334,7 +329,9 @@ impl PairIncidence {
     }
 
     /// Index every entry: count, leave free places, fill in entry order, then order each particle's
-    /// incidences by partner (already so when the entries are sorted by pair, as after a rebuild).
+    /// incidences by partner (already so when the entries are sorted by pair, as after a rebuild). Called by
+    /// `remap_pair_contacts` for the entries a Verlet rebuild reordered, and by [`Self::update`] when the index
+    /// does not cover the entries (a restored state, another particle count, a particle out of free places).
     pub fn build(&mut self, pairs: &[[u32; 2]], n: usize) {
         assert!(pairs.len() < BODY1 as usize, "more than 2^31 pair entries");
         let mut start = vec![0u32; n + 1];
@@ -497,10 +494,14 @@ mod tests {
         for p in 0..n {
             assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
         }
-        // a re-sorted list (invalidated) or another particle count is indexed afresh
-        inc.invalidate();
-        inc.update(&pairs, n);
+        // a re-sorted list is indexed afresh by a build (as `remap_pair_contacts` does after a Verlet rebuild),
+        // another particle count by `update` itself
+        pairs.sort_unstable();
+        inc.build(&pairs, n);
         assert_eq!(inc.builds, 3);
+        for p in 0..n {
+            assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
+        }
         inc.update(&pairs, n + 1);
         assert_eq!((inc.builds, inc.of(n)), (4, &[][..]));
     }
