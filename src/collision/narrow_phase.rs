@@ -146,13 +146,17 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
             .into_par_iter()
             .enumerate()
             .map(|(chunk, (pairs, of_slot))| {
-                let mut out = Vec::new();
+                // Branch-free: every slot's distance is tested and its index written, the count advancing only
+                // on a hit. Whether a slot has an entry is a coin toss (~40 % have one), and a branch on it was
+                // mispredicted on most slots: NarrowPhase 96 → 72 µs a drum step on one thread (the two variants
+                // on alternating steps of one process). Fresh contacts are a few a step: the copy is short.
+                let mut hits = [0u32; FRESH_CHUNK];
+                let mut n = 0;
                 for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                    if e == NO_ENTRY && touches(c, pair) {
-                        out.push((chunk * FRESH_CHUNK + k) as u32);
-                    }
+                    hits[n] = k as u32;
+                    n += ((e == NO_ENTRY) & touches(c, pair)) as usize;
                 }
-                out
+                hits[..n].iter().map(|&k| (chunk * FRESH_CHUNK) as u32 + k).collect::<Vec<u32>>()
             })
             .collect()
     };

@@ -414,7 +414,9 @@ pub fn apply_contact_law<L: ContactLaw>(
             // drum step) that the other thread could not share (`sim::with_helpers_awake`).
             .with_min_len(256 / GEOM_BLOCK)
             .with_max_len(256 / GEOM_BLOCK)
-            .map(|(block, (pairs, touch, cps, hs, outs))| {
+            // One running maximum per task, not per block: a new maximum, a branch the predictor misses, is then
+            // rare (the answer is the same: `worse` is a total order).
+            .fold(|| (f64::NEG_INFINITY, usize::MAX, false), |mut worst, (block, (pairs, touch, cps, hs, outs))| {
                 let mut prev = [None; GEOM_BLOCK];
                 for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
                     if touch[k] != Touch::None {
@@ -423,7 +425,6 @@ pub fn apply_contact_law<L: ContactLaw>(
                         *cp = now;
                     }
                 }
-                let mut worst = (f64::NEG_INFINITY, usize::MAX, false);
                 for (k, (((pair, touch), cp), (h, out))) in
                     pairs.iter().zip(touch.iter_mut()).zip(cps.iter()).zip(hs.iter_mut().zip(outs.iter_mut())).enumerate()
                 {
