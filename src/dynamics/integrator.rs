@@ -238,19 +238,19 @@ pub fn integrate_leapfrog(
         let mut t = DVec3::ZERO;
         let xp = pos[p];
         // Entries without a contact hold zeros (see `PairContacts::out`) and are added as such. Partners
-        // in ascending order: those below p (p is body 2), then above.
+        // in ascending order: those below p (p is body 2), then above. Without a branch on the side (it was
+        // mispredicted at every particle's change from body 2 to body 1): s = +1 where p is body 2, −1 where
+        // it is body 1, and the lever arm (x1 − x2) × f2 of t2 = (x1 − x2) × f2 − t1 computed for both, with
+        // x1 = x_p where p is body 1, so zero. The same bits as the two branches: f + s·f2 and t − s·t1 are
+        // f ∓ f2 and t ± t1 exactly, and adding a zero lever arm changes nothing (a sum that starts at +0 is
+        // never −0). In-process A/B on the drum: Integrate −6 to −9 µs a step on 1 thread.
         for &item in pc.incidence.of(p) {
             let e = (item & !BODY1) as usize;
             let o = &pc.out[e];
-            if item & BODY1 == 0 {
-                // t2 = (x1 − x2) × f2 − t1
-                let other = pc.pair[e][0] as usize;
-                f += o.force2;
-                t += (pos[other] - xp).cross(o.force2) - o.torque1;
-            } else {
-                f -= o.force2;
-                t += o.torque1;
-            }
+            let s = 1.0 - 2.0 * (item >> BODY1.trailing_zeros()) as f64; // +1 body 2, −1 body 1: arithmetic, not a branch
+            let x1 = pos[pc.pair[e][0] as usize];
+            f += o.force2 * s;
+            t += (x1 - xp).cross(o.force2) - o.torque1 * s;
         }
         for k in wc.of(p) {
             if wc.touch[k].is_real() {
