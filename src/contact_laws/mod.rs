@@ -395,9 +395,10 @@ pub fn apply_contact_law<L: ContactLaw>(
     const GEOM_BLOCK: usize = 16;
     let (hist_pair, hist_wall) = (&mut hist.pair, &mut hist.wall);
     let wc = &mut *wc;
-    // The pair and wall passes write disjoint arrays: side by side, a thread that finishes its share of the
-    // pair pass takes wall contacts instead of waiting for the pair pass's last task.
-    let pair_pass = || {
+    // The pair pass, then the wall pass, each parallel. (Side by side under `rayon::join`, the other thread
+    // stole the wall pass first and the pair pass's tasks only after it: 2-thread Forces 7.7 µs a drum step
+    // slower on average, in 12 of 14 runs of an in-process A/B.)
+    let worst_pair = {
         (
             pc.pair.par_chunks(GEOM_BLOCK),
             pc.touch.par_chunks_mut(GEOM_BLOCK),
@@ -449,7 +450,7 @@ pub fn apply_contact_law<L: ContactLaw>(
             })
             .reduce(|| (f64::NEG_INFINITY, usize::MAX, false), worse)
     };
-    let wall_pass = || {
+    let worst_wall = {
         (&wc.particle, &wc.wall, &mut wc.touch, &wc.contact, hist_wall, &mut wc.force, &mut wc.moment, &mut wc.point)
             .into_par_iter()
             .enumerate()
@@ -479,7 +480,6 @@ pub fn apply_contact_law<L: ContactLaw>(
             })
             .reduce(|| (f64::NEG_INFINITY, usize::MAX, true), worse)
     };
-    let (worst_pair, worst_wall) = rayon::join(pair_pass, wall_pass);
     let worst = worse(worst_pair, worst_wall);
     health.note_overlap(worst, &pc.pair, &wc.particle, &wc.wall, c);
     if !worst.0.is_finite() && worst.0 != f64::NEG_INFINITY {
