@@ -115,3 +115,42 @@ fn bench_profile_lists_every_set() {
     assert!((total - step_us).abs() <= 0.05 * step_us, "sets sum to {total:.1} µs, the step took {step_us:.1} µs:\n{stdout}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `grist bench --scaling A,B --scaling-alternate R` times the two sizes taking turns and prints each one's cost
+/// per particle-step and their ratio (the ratio printed is the two costs' ratio); a count of rounds it cannot use
+/// is refused with the flag named.
+#[test]
+fn bench_scaling_alternate_times_both_sizes_in_turns() {
+    let dir = std::env::temp_dir().join(format!("grist_bench_alternate_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = common::short_slice(&dir, 0.2);
+    let bench = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_grist"))
+            .args(["bench", scene.to_str().unwrap(), "--scaling", "600,1300", "--repeat", "1", "--threads", "1"])
+            .args(["--scaling-warmup", "10", "--scaling-steps", "20", "--cache-dir", dir.join("cache").to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = bench(&["--scaling-alternate", "4", "--csv", dir.join("s.csv").to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("4 rounds of 5 steps each"), "{stdout}");
+    // "  1 thread(s): 675 particles 170.1 ns per particle-step, 1350 particles 180.2 ns (+5.9 %)"
+    let line = stdout.lines().find(|l| l.trim_start().starts_with("1 thread(s):")).expect("an alternating result line");
+    let nums: Vec<f64> =
+        line.split(|ch: char| !(ch.is_ascii_digit() || ch == '.' || ch == '-' || ch == '+')).filter_map(|w| w.parse().ok()).collect();
+    // [1, n_small, ns_small, n_large, ns_large, percent]
+    assert_eq!(nums.len(), 6, "{line}");
+    assert!(nums[1] < nums[3], "smallest first: {line}");
+    assert!(nums[2] > 0.0 && nums[4] > 0.0, "{line}");
+    assert!((100.0 * (nums[4] / nums[2] - 1.0) - nums[5]).abs() < 0.2, "the ratio printed is the costs' ratio: {line}");
+    let csv = std::fs::read_to_string(dir.join("s.csv")).unwrap();
+    assert_eq!(csv.lines().filter(|l| l.contains("-alternating,")).count(), 2, "{csv}");
+
+    let o = bench(&["--scaling-alternate", "30"]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("--scaling-alternate") && stderr.contains("--scaling-steps"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -17,6 +17,9 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     opts.cache_dir = Some(args.cache_dir.clone());
     opts.threads = Some(*args.threads.iter().max().unwrap_or(&1));
     let (mut sim, snap, _) = deposit_and_bond(&scene, &registry, &opts)?;
+    if args.scaling_alternate > 0 && args.scaling.is_none() {
+        return Err(bad_flag("--scaling-alternate", "applies to a scaling series: give --scaling too".into()));
+    }
     if let Some(sizes) = &args.scaling {
         let bed = sim.world.resource::<crate::particles::ParticleCache>().clone();
         drop(sim);
@@ -107,7 +110,11 @@ fn time_side_by_side(sims: &mut [crate::Sim], snap: &crate::protocol::Snapshot, 
                     let ready = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                         snap.restore(sim).map_err(RunError::Other)?;
                         sim.set_threads(Some(1)).map_err(RunError::Other)?;
-                        sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+                        sim.world.insert_resource(crate::dynamics::Phase::Mix {
+                            omega_rad_per_s: omega,
+                            damping: 0.0,
+                            bond_new_contacts: true,
+                        });
                         sim.run_steps(200).map_err(RunError::from) // the same warm-up as above
                     }));
                     start.wait(); // wait even after a failure or a panic, so the others are not stuck
@@ -182,8 +189,23 @@ fn bench_scaling(
         args.speed,
         args.repeat
     );
+    if args.scaling_alternate > 0 && sizes.len() < 2 {
+        return Err(bad_flag(
+            "--scaling-alternate",
+            "needs two sizes or more in --scaling (it times the smallest against the largest)".into(),
+        ));
+    }
+    if args.scaling_alternate > args.scaling_steps {
+        return Err(bad_flag("--scaling-alternate", format!("must be at most --scaling-steps ({})", args.scaling_steps)));
+    }
     println!("particles | threads | steps | M particle-steps/s | ns per particle-step | peak RSS MiB | bytes per particle");
+    // Steps a size's simulation has run when its measurements end (the alternating rounds start the smallest
+    // size's simulation anew and bring it to the same stretch of mixing).
+    let steps_done = args.scaling_warmup + args.repeat.max(1) as u64 * args.threads.len() as u64 * (100 + args.scaling_steps);
+    let mut largest = None;
     for &target in &sizes {
+        // the last size's simulation goes before this one is built: one size at a time in memory
+        drop(largest.take());
         let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
         let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
         let n = copies * bed.len() - left_out;
@@ -253,6 +275,61 @@ fn bench_scaling(
             sim.world.resource_mut::<StepProfile>().enabled = false;
             print_profiles(&args.threads, &profiles);
         }
+        largest = Some((sim, n));
+    }
+    if let (Some((large, n_large)), true) = (largest.as_mut(), args.scaling_alternate > 0) {
+        let copies = ((sizes[0] as f64 / bed.len() as f64).round() as usize).max(1);
+        let (mut small, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
+        let n_small = copies * bed.len() - left_out;
+        small.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+        small.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
+        small.run_steps(steps_done)?;
+        csv +=
+            &alternate(&mut small, n_small, large, *n_large, &args.threads, args.scaling_steps, args.scaling_alternate, &scene.file.name)?;
     }
     append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// `--scaling-alternate`: the smallest and the largest size's simulations take turns, `rounds` rounds of
+/// `steps / rounds` steps each per thread count, both at the same stretch of mixing; prints each one's cost per
+/// particle-step (its summed time over its summed particle-steps) and their ratio, and returns CSV rows.
+#[allow(clippy::too_many_arguments)]
+fn alternate(
+    small: &mut crate::Sim,
+    n_small: usize,
+    large: &mut crate::Sim,
+    n_large: usize,
+    threads: &[usize],
+    steps: u64,
+    rounds: u64,
+    scene: &str,
+) -> Result<String, RunError> {
+    let chunk = steps / rounds;
+    println!("smallest and largest size taking turns, {rounds} rounds of {chunk} steps each:");
+    let mut csv = String::new();
+    for &t in threads {
+        small.set_threads(Some(t)).map_err(RunError::Other)?;
+        large.set_threads(Some(t)).map_err(RunError::Other)?;
+        small.run_steps(100)?; // warm-up at this thread count, as in the series
+        large.run_steps(100)?;
+        let (mut t_small, mut t_large) = (0.0, 0.0);
+        for _ in 0..rounds {
+            for (sim, total) in [(&mut *small, &mut t_small), (&mut *large, &mut t_large)] {
+                let t0 = std::time::Instant::now();
+                sim.run_steps(chunk)?;
+                *total += t0.elapsed().as_secs_f64();
+            }
+        }
+        let ns = |secs: f64, n: usize| secs / (n as f64 * (chunk * rounds) as f64) * 1e9;
+        let (a, b) = (ns(t_small, n_small), ns(t_large, n_large));
+        println!(
+            "  {t} thread(s): {n_small} particles {a:.1} ns per particle-step, {n_large} particles {b:.1} ns ({:+.1} %)",
+            100.0 * (b / a - 1.0)
+        );
+        for (n, secs) in [(n_small, t_small), (n_large, t_large)] {
+            let rate = n as f64 * (chunk * rounds) as f64 / secs;
+            csv += &format!("{scene}-alternating,{n},{t},{},{secs},{rate},\n", chunk * rounds);
+        }
+    }
+    Ok(csv)
 }

@@ -325,6 +325,11 @@ pub struct BenchArgs {
     /// Mixing steps before the first measurement of each size (the bed loosens from its bonded rest state).
     #[arg(long, default_value_t = 1000)]
     pub scaling_warmup: u64,
+    /// After the series, time the smallest and the largest size taking turns in this many rounds of
+    /// `--scaling-steps / ROUNDS` steps each, at every thread count: their cost ratio measured under the same
+    /// host conditions (0: off)
+    #[arg(long, default_value_t = 0)]
+    pub scaling_alternate: u64,
     /// Also print the time per step of every schedule set (each set's systems, timed by markers).
     #[arg(long)]
     pub profile: bool,
