@@ -241,9 +241,10 @@ pub fn integrate_leapfrog(
         // in ascending order: those below p (p is body 2), then above. Without a branch on the side (it was
         // mispredicted at every particle's change from body 2 to body 1): s = +1 where p is body 2, −1 where
         // it is body 1, and the lever arm (x1 − x2) × f2 of t2 = (x1 − x2) × f2 − t1 computed for both, with
-        // x1 = x_p where p is body 1, so zero. The same bits as the two branches: f + s·f2 and t − s·t1 are
-        // f ∓ f2 and t ± t1 exactly, and adding a zero lever arm changes nothing (a sum that starts at +0 is
-        // never −0). In-process A/B on the drum: Integrate −6 to −9 µs a step on 1 thread.
+        // x1 = x_p where p is body 1, so zero. The same bits as the two branches for finite forces: f + s·f2
+        // and t − s·t1 are f ∓ f2 and t ± t1 exactly, and adding a zero lever arm changes nothing (a sum that
+        // starts at +0 is never −0). (An infinite force gives NaN instead of ±inf here; the state is reported
+        // non-finite either way.) In-process A/B on the drum: Integrate −6 to −9 µs a step on 1 thread.
         for &item in pc.incidence.of(p) {
             let e = (item & !BODY1) as usize;
             let o = &pc.out[e];
