@@ -71,13 +71,15 @@ fn run_reports_schema_and_power_growing_with_speed() {
 
 /// `grist bench --profile` prints the time per step of every schedule set; the sets with work get time, and
 /// together they are the step (the markers bracket the whole schedule; what lies outside is the step loop).
+/// Best of three runs: a run in which the process lost the processor between two steps (outside every set) has
+/// its sets short of its step (a fresh clone's CI failed so, 228.8 against 246.5 µs, while the machine was busy).
 #[test]
 fn bench_profile_lists_every_set() {
     let dir = std::env::temp_dir().join(format!("grist_bench_profile_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scene = common::short_slice(&dir, 0.2);
     let o = Command::new(env!("CARGO_BIN_EXE_grist"))
-        .args(["bench", scene.to_str().unwrap(), "--steps", "300", "--repeat", "1", "--threads", "1", "--profile"])
+        .args(["bench", scene.to_str().unwrap(), "--steps", "300", "--repeat", "3", "--threads", "1", "--profile"])
         .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
         .output()
         .unwrap();

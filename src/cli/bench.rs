@@ -13,13 +13,20 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     if args.threads.contains(&0) {
         return Err(bad_flag("--threads", "thread counts must be >= 1".into()));
     }
+    // the flags of `--scaling-alternate`, checked before the bed is deposited
+    if args.scaling_alternate > 0 && args.scaling.as_ref().is_none_or(|sizes| sizes.len() < 2) {
+        return Err(bad_flag(
+            "--scaling-alternate",
+            "applies to a scaling series of two sizes or more (it times the smallest against the largest): give --scaling A,B".into(),
+        ));
+    }
+    if args.scaling_alternate > args.scaling_steps {
+        return Err(bad_flag("--scaling-alternate", format!("must be at most --scaling-steps ({})", args.scaling_steps)));
+    }
     let mut opts = RunOptions::from_scene(&scene);
     opts.cache_dir = Some(args.cache_dir.clone());
     opts.threads = Some(*args.threads.iter().max().unwrap_or(&1));
     let (mut sim, snap, _) = deposit_and_bond(&scene, &registry, &opts)?;
-    if args.scaling_alternate > 0 && args.scaling.is_none() {
-        return Err(bad_flag("--scaling-alternate", "applies to a scaling series: give --scaling too".into()));
-    }
     if let Some(sizes) = &args.scaling {
         let bed = sim.world.resource::<crate::particles::ParticleCache>().clone();
         drop(sim);
@@ -189,15 +196,6 @@ fn bench_scaling(
         args.speed,
         args.repeat
     );
-    if args.scaling_alternate > 0 && sizes.len() < 2 {
-        return Err(bad_flag(
-            "--scaling-alternate",
-            "needs two sizes or more in --scaling (it times the smallest against the largest)".into(),
-        ));
-    }
-    if args.scaling_alternate > args.scaling_steps {
-        return Err(bad_flag("--scaling-alternate", format!("must be at most --scaling-steps ({})", args.scaling_steps)));
-    }
     println!("particles | threads | steps | M particle-steps/s | ns per particle-step | peak RSS MiB | bytes per particle");
     // Steps a size's simulation has run when its measurements end (the alternating rounds start the smallest
     // size's simulation anew and bring it to the same stretch of mixing).
