@@ -204,15 +204,8 @@ fn bench_scaling(
     for &target in &sizes {
         // the last size's simulation goes before this one is built: one size at a time in memory
         drop(largest.take());
-        let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
-        let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
-        let n = copies * bed.len() - left_out;
-        tracing::info!(copies, particles = n, left_out, "tiled bed");
-
+        let (mut sim, n, copies) = mixing_at_size(scene, registry, bed, target, omega, args, args.scaling_warmup)?;
         let steps = args.scaling_steps;
-        sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
-        sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
-        sim.run_steps(args.scaling_warmup)?;
 
         let mut best = vec![f64::INFINITY; args.threads.len()];
         let mut profiles = vec![StepProfile::default(); args.threads.len()];
@@ -276,16 +269,32 @@ fn bench_scaling(
         largest = Some((sim, n));
     }
     if let (Some((large, n_large)), true) = (largest.as_mut(), args.scaling_alternate > 0) {
-        let copies = ((sizes[0] as f64 / bed.len() as f64).round() as usize).max(1);
-        let (mut small, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
-        let n_small = copies * bed.len() - left_out;
-        small.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
-        small.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
-        small.run_steps(steps_done)?;
+        let (mut small, n_small, _) = mixing_at_size(scene, registry, bed, sizes[0], omega, args, steps_done)?;
         csv +=
             &alternate(&mut small, n_small, large, *n_large, &args.threads, args.scaling_steps, args.scaling_alternate, &scene.file.name)?;
     }
     append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// The bed tiled to about `target` particles, mixing at `omega`, advanced `steps` steps on the largest thread count:
+/// (simulation, particles, copies of the bed).
+fn mixing_at_size(
+    scene: &Scene,
+    registry: &LawRegistry,
+    bed: &crate::particles::ParticleCache,
+    target: usize,
+    omega: f64,
+    args: &BenchArgs,
+    steps: u64,
+) -> Result<(crate::Sim, usize, usize), RunError> {
+    let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
+    let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
+    let n = copies * bed.len() - left_out;
+    tracing::info!(copies, particles = n, left_out, "tiled bed");
+    sim.world.insert_resource(crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true });
+    sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
+    sim.run_steps(steps)?;
+    Ok((sim, n, copies))
 }
 
 /// `--scaling-alternate`: the smallest and the largest size's simulations take turns, `rounds` rounds of
