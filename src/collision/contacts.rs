@@ -113,6 +113,9 @@ pub struct PairContacts {
     pub new_slots: Vec<u32>,
     /// Set on the step of a Verlet rebuild: new entry → its entry before the rebuild.
     pub remap: Option<Vec<u32>>,
+    /// Set with `remap`: the moves that reordered the per-entry arrays, for the arrays beside them
+    /// (law history) to follow.
+    pub reorder: Option<Reorder>,
     /// Per particle, its entries in the force reduction's order ([`PairIncidence`]).
     pub incidence: PairIncidence,
 }
@@ -352,11 +355,17 @@ impl PairIncidence {
             }
         }
         self.start = start;
-        for p in 0..n {
-            let a = self.start[p] as usize;
-            let run = &mut self.items[a..a + self.len[p] as usize];
-            if run.windows(2).any(|w| Self::partner(pairs, w[0]) > Self::partner(pairs, w[1])) {
-                run.sort_unstable_by_key(|&x| Self::partner(pairs, x));
+        // Entries sorted by pair (after every rebuild) list each particle's partners in order already: its
+        // entries as body 2, (i, p) with i < p, come first, by i, then those as body 1, (p, j), by j. Only
+        // other entry orders need the particles' runs checked (a linear test instead of a lookup of every
+        // item's partner: the check was most of a build).
+        if !pairs.is_sorted() {
+            for p in 0..n {
+                let a = self.start[p] as usize;
+                let run = &mut self.items[a..a + self.len[p] as usize];
+                if run.windows(2).any(|w| Self::partner(pairs, w[0]) > Self::partner(pairs, w[1])) {
+                    run.sort_unstable_by_key(|&x| Self::partner(pairs, x));
+                }
             }
         }
         self.covered = Some(pairs.len());
@@ -371,39 +380,101 @@ impl PairIncidence {
 
 /// `v[k] ← v[from[k]]` for every k, then `v` cut to `from.len()` and its capacity set to `room`: a Verlet
 /// rebuild's reordering of a per-contact array, done in place. `from` holds distinct indices of `v`.
+/// (One array; a rebuild reorders several by the same `from` with one [`Reorder`].)
+pub fn gather_in_place<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
+    Reorder::new(from, v.len()).apply(v, room);
+}
+
+/// The in-place moves that do `v[k] ← v[from[k]]` for every k and cut `v` to `from.len()`, for arrays of
+/// `len` elements: found once and applied to each per-contact array a Verlet rebuild reorders.
 ///
 /// A copy into a new array would hold the old and the new array at once, and a large run's peak memory is
-/// that moment (the law history, ~86 B per contact, is the largest). Here the extra memory is one `u32`
-/// per old element: `dest[e]`, where element e goes. Each chain is followed from an element to the slot it
-/// fills, carrying the element it displaces, until the displaced one is not wanted (dropped, or the stale
-/// copy a chain's start left behind).
-pub fn gather_in_place<T: Copy>(v: &mut Vec<T>, from: &[u32], room: usize) {
-    const NONE: u32 = u32::MAX;
-    let mut dest = vec![NONE; v.len()];
-    for (k, &e) in from.iter().enumerate() {
-        debug_assert_eq!(dest[e as usize], NONE, "gather_in_place: index {e} listed twice");
-        dest[e as usize] = k as u32;
-    }
-    for start in 0..v.len() {
-        let mut to = std::mem::replace(&mut dest[start], NONE);
-        if to == NONE || to as usize == start {
-            continue; // dropped, already moved, or in place
+/// that moment (the law history, ~86 B per contact, is the largest). In place, each chain is followed
+/// from an element to the slot it fills, carrying the element it displaces, until the displaced one is not
+/// wanted (dropped, or the stale copy a chain's start left behind). Finding the chains (where each element
+/// goes, then the walk) was most of an array's reorder — 11 µs for a one-byte array of the drum's ~4900
+/// entries, as much as for a 48-byte one (probes) — and it is the same for every array: here it is done
+/// once, and an array's reorder is the recorded moves only.
+#[derive(Debug, Clone)]
+pub struct Reorder {
+    /// Elements of the arrays it applies to.
+    len: usize,
+    /// Elements kept (`from.len()`).
+    kept: usize,
+    /// The chains one after another: a chain's first place `| CHAIN_START`, then each place it fills.
+    moves: Vec<u32>,
+}
+
+/// Marks the first place of a chain in [`Reorder::moves`].
+const CHAIN_START: u32 = 1 << 31;
+
+impl Reorder {
+    /// The moves for `from` (distinct indices below `len`).
+    pub fn new(from: &[u32], len: usize) -> Self {
+        const NONE: u32 = u32::MAX;
+        assert!(len < CHAIN_START as usize, "Reorder: more than 2^31 elements");
+        // dest[e]: where element e goes (one u32 per old element, freed before any array moves)
+        let mut dest = vec![NONE; len];
+        for (k, &e) in from.iter().enumerate() {
+            debug_assert_eq!(dest[e as usize], NONE, "Reorder: index {e} listed twice");
+            dest[e as usize] = k as u32;
         }
-        let mut carried = v[start];
-        loop {
-            let displaced = std::mem::replace(&mut v[to as usize], carried);
-            let next = std::mem::replace(&mut dest[to as usize], NONE);
-            if next == NONE {
-                break;
+        let mut moves = Vec::with_capacity(from.len() + from.len() / 8 + 1);
+        for start in 0..len {
+            let mut to = std::mem::replace(&mut dest[start], NONE);
+            if to == NONE || to as usize == start {
+                continue; // dropped, already moved, or in place
             }
-            (carried, to) = (displaced, next);
+            moves.push(start as u32 | CHAIN_START);
+            loop {
+                moves.push(to);
+                let next = std::mem::replace(&mut dest[to as usize], NONE);
+                if next == NONE {
+                    break;
+                }
+                to = next;
+            }
+        }
+        Self { len, kept: from.len(), moves }
+    }
+
+    /// Reorder `v` (of the length the moves were found for), then set its capacity to `room` (at least
+    /// `from.len()`).
+    pub fn apply<T: Copy>(&self, v: &mut Vec<T>, room: usize) {
+        assert_eq!(v.len(), self.len, "Reorder: an array of {} elements, the moves are for {}", v.len(), self.len);
+        // The chain's start is read from where it sits; each later place gets the carried element and
+        // gives up the one it held (which the next place gets, or which is dropped at the chain's end).
+        if let Some((&first, rest)) = self.moves.split_first() {
+            let mut carried = v[(first & !CHAIN_START) as usize];
+            for &m in rest {
+                if m & CHAIN_START != 0 {
+                    carried = v[(m & !CHAIN_START) as usize];
+                } else {
+                    carried = std::mem::replace(&mut v[m as usize], carried);
+                }
+            }
+        }
+        v.truncate(self.kept);
+        if v.capacity() > room {
+            v.shrink_to(room);
+        } else {
+            v.reserve_exact(room - v.len());
         }
     }
-    v.truncate(from.len());
-    if v.capacity() > room {
-        v.shrink_to(room);
-    } else {
-        v.reserve_exact(room - v.len());
+
+    /// Elements of the arrays it applies to.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True for arrays without elements.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Heap bytes held.
+    pub fn bytes(&self) -> usize {
+        self.moves.capacity() * 4
     }
 }
 
@@ -449,6 +520,59 @@ mod tests {
             super::gather_in_place(&mut w, &idx, room);
             assert_eq!(w, copy, "case {case}: from = {idx:?}");
             assert!(w.capacity() >= room, "case {case}: capacity {} < room {room}", w.capacity());
+        }
+    }
+
+    /// One `Reorder` moves arrays of any element type as a copy by `from` would, and refuses an array of
+    /// another length than the one it was found for.
+    #[test]
+    fn one_reorder_moves_every_array_alike() {
+        let from: Vec<u32> = vec![7, 0, 3, 9, 4, 1, 8]; // 2, 5 and 6 dropped; chains and a fixed point (4)
+        let reorder = super::Reorder::new(&from, 10);
+        let bytes: Vec<u8> = (0..10).map(|x| 100 + x).collect();
+        let wide: Vec<[f64; 6]> = (0..10).map(|x| [x as f64; 6]).collect();
+        let flags: Vec<bool> = (0..10).map(|x| x % 3 == 0).collect();
+        fn moved<T: Copy + PartialEq + std::fmt::Debug>(reorder: &super::Reorder, v: &[T], from: &[u32]) {
+            let mut w = v.to_vec();
+            reorder.apply(&mut w, from.len() + 2);
+            let copy: Vec<T> = from.iter().map(|&e| v[e as usize]).collect();
+            assert_eq!(w, copy);
+            assert!(w.capacity() >= from.len() + 2);
+        }
+        moved(&reorder, &bytes, &from);
+        moved(&reorder, &wide, &from);
+        moved(&reorder, &flags, &from);
+        let wrong = std::panic::catch_unwind(|| super::Reorder::new(&from, 10).apply(&mut vec![0u8; 9], 9));
+        assert!(wrong.is_err(), "an array of 9 elements must be refused by moves for 10");
+    }
+
+    /// Entries sorted by pair give every particle its partners in order without the runs' sort (the build
+    /// skips it for them); the same entries in another order are sorted into the same partner order.
+    #[test]
+    fn index_of_sorted_entries_needs_no_run_sort() {
+        let n = 40u32;
+        let mut seed = 99u64;
+        let mut rand = |m: u32| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as u32) % m
+        };
+        let mut pairs: Vec<[u32; 2]> =
+            (0..150).map(|_| (rand(n), rand(n))).filter(|(a, b)| a != b).map(|(a, b)| [a.min(b), a.max(b)]).collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut inc = PairIncidence::default();
+        inc.build(&pairs, n as usize);
+        for p in 0..n {
+            assert_eq!(inc.of(p as usize), &by_partner(&pairs, p)[..], "sorted entries, particle {p}");
+        }
+        let mut shuffled = pairs.clone();
+        for k in (1..shuffled.len()).rev() {
+            shuffled.swap(k, rand(k as u32 + 1) as usize);
+        }
+        assert!(!shuffled.is_sorted());
+        inc.build(&shuffled, n as usize);
+        for p in 0..n {
+            assert_eq!(inc.of(p as usize), &by_partner(&shuffled, p)[..], "shuffled entries, particle {p}");
         }
     }
 

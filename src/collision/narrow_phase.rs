@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use glam::DVec3;
 
-use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, PairPoint, Touch, WallContacts, gather_in_place, pair_normal_overlap};
+use super::contacts::{ContactPoint, NO_ENTRY, PairContacts, PairPoint, Reorder, Touch, WallContacts, pair_normal_overlap};
 use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
@@ -20,34 +20,47 @@ use crate::particles::ParticleCache;
 /// rebuild): real and held entries follow their pair; ended ones are dropped.
 pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, mut pc: ResMut<PairContacts>, mut health: ResMut<Health>) {
     pc.remap = None;
+    pc.reorder = None;
     let Some(remap) = &list.remap else { return };
     let pc = &mut *pc;
-    // 1. where each surviving entry goes: new slot order, so the entries are sorted by pair again
-    let mut of_slot = vec![NO_ENTRY; remap.len()];
+    // 1. where each surviving entry goes: new slot order, so the entries are sorted by pair again.
+    //    Branch-free (whether a slot has a surviving entry is a coin toss): a slot without an old slot reads
+    //    the sentinel NO_ENTRY past the old `of_slot`'s end, an index without an entry the sentinel `false`
+    //    past `alive`'s; every slot writes its entry, the count advancing only for a survivor.
+    let alive: Vec<bool> = pc.touch.iter().zip(&pc.held).map(|(t, &h)| t.is_real() | h).chain([false]).collect();
+    let entries = pc.len() as u32;
+    let old_slots = pc.of_slot.len() as u32;
+    pc.of_slot.push(NO_ENTRY); // the sentinel (this `of_slot` is replaced below)
     let room = pc.len() + pc.len() / 16 + 64; // for the contacts that appear before the next rebuild
-    let mut from: Vec<u32> = Vec::with_capacity(room);
-    for (slot, &o) in remap.iter().enumerate() {
-        let Some(&e) = (o != NO_SLOT).then(|| pc.of_slot.get(o as usize)).flatten() else { continue };
-        if e != NO_ENTRY && (pc.touch[e as usize].is_real() || pc.held[e as usize]) {
-            of_slot[slot] = from.len() as u32;
-            from.push(e);
-        }
+    let mut of_slot = vec![NO_ENTRY; remap.len()];
+    // Every slot writes at `from[n]`, n the survivors so far: at most the old entries, below `room`.
+    let mut from: Vec<u32> = vec![0; room];
+    let mut n = 0;
+    for (&o, new) in remap.iter().zip(&mut of_slot) {
+        let e = pc.of_slot[o.min(old_slots) as usize];
+        let keep = alive[e.min(entries) as usize];
+        *new = if keep { n as u32 } else { NO_ENTRY };
+        from[n] = e;
+        n += keep as usize;
     }
+    from.truncate(n);
+    drop(alive);
     let old_real = pc.count_real();
     // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak); the pairs
     //    first, then the force reduction's index of the reordered entries beside the other arrays' reorders
     //    (each is serial work of every rebuild: side by side, neither thread waits for the other's).
+    let reorder = Reorder::new(&from, pc.len());
     let (pair, touch, held, contact, out, incidence) =
         (&mut pc.pair, &mut pc.touch, &mut pc.held, &mut pc.contact, &mut pc.out, &mut pc.incidence);
-    gather_in_place(pair, &from, room);
+    reorder.apply(pair, room);
     let pair = &*pair;
     rayon::join(
         || incidence.build(pair, cache.len()),
         || {
-            gather_in_place(touch, &from, room);
-            gather_in_place(held, &from, room);
-            gather_in_place(contact, &from, room);
-            gather_in_place(out, &from, room);
+            reorder.apply(touch, room);
+            reorder.apply(held, room);
+            reorder.apply(contact, room);
+            reorder.apply(out, room);
         },
     );
     pc.of_slot = of_slot;
@@ -62,6 +75,7 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, m
         ));
     }
     pc.remap = Some(from);
+    pc.reorder = Some(reorder);
 }
 
 /// Particle–particle detection and geometry (set `NarrowPhase`): update every entry (an ended or held

@@ -277,7 +277,12 @@ pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<Cont
     if hist.pair.len() < covered {
         hist.pair.resize(covered, L::History::default());
     }
-    crate::collision::contacts::gather_in_place(&mut hist.pair, remap, remap.capacity());
+    // the moves that reordered the entries, when the history is as long as the entries were (it is, but
+    // for a state restored or resized in between)
+    match &pc.reorder {
+        Some(reorder) if reorder.len() == hist.pair.len() => reorder.apply(&mut hist.pair, remap.capacity()),
+        _ => crate::collision::contacts::gather_in_place(&mut hist.pair, remap, remap.capacity()),
+    }
 }
 
 /// Keep law history aligned with the contact lists the detection changed (set `NarrowPhase`): appended

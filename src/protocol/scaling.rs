@@ -110,7 +110,8 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
                 + bytes(&pc.out)
                 + bytes(&pc.of_slot)
                 + bytes(&pc.new_slots)
-                + pc.remap.as_ref().map_or(0, bytes),
+                + pc.remap.as_ref().map_or(0, bytes)
+                + pc.reorder.as_ref().map_or(0, |r| r.bytes()),
         ),
         ("pair incidence (reduction index)", pc.incidence.bytes()),
         (
