@@ -118,6 +118,46 @@ fn bench_profile_lists_every_set() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `grist bench --profile --repeat R` also sums each step at its shortest over the R repetitions, per thread
+/// count: never more than the best repetition's own time per step (each of its steps is one of the candidates),
+/// and the rate it prints is the particles × steps over that sum.
+#[test]
+fn bench_profile_sums_each_step_at_its_shortest() {
+    let dir = std::env::temp_dir().join(format!("grist_bench_minima_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = common::short_slice(&dir, 0.2);
+    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
+        .args(["bench", scene.to_str().unwrap(), "--steps", "100", "--repeat", "2", "--threads", "1,2", "--profile"])
+        .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    let header = stdout.lines().find(|l| l.contains(" particles, ")).unwrap_or_else(|| panic!("no header line:\n{stdout}"));
+    let particles: f64 = header.split_whitespace().next().unwrap().parse().expect("the header starts with the particle count");
+    let field = |line: &str, unit: &str| -> f64 {
+        // the number just before the unit ("threads 1: 152.3 µs/step", "4.431 M particle-steps/s")
+        let f = line.split(", ").find(|f| f.ends_with(unit)).unwrap_or_else(|| panic!("no {unit} in {line}"));
+        f.trim_end_matches(unit).split_whitespace().last().unwrap().parse().unwrap()
+    };
+    let (head, tail) =
+        stdout.split_once("each step at its shortest of the 2 repetitions").unwrap_or_else(|| panic!("no minima section:\n{stdout}"));
+    for t in ["1", "2"] {
+        let best = head.lines().find(|l| l.starts_with(&format!("threads {t}:"))).expect("a result line");
+        let min =
+            tail.lines().find(|l| l.starts_with(&format!("threads {t}:"))).unwrap_or_else(|| panic!("no minima line for {t}:\n{stdout}"));
+        let (best_us, min_us) = (field(best, "µs/step"), field(min, "µs/step"));
+        assert!(
+            min_us > 0.0 && min_us <= best_us * 1.001,
+            "threads {t}: steps at their shortest {min_us} µs, best run {best_us} µs:\n{stdout}"
+        );
+        let rate = field(min, "M particle-steps/s") * 1e6;
+        let expect = particles / (min_us * 1e-6);
+        assert!((rate - expect).abs() <= 2e-3 * expect, "threads {t}: rate {rate} against {expect} from the µs/step:\n{stdout}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// `grist bench --scaling A,B --scaling-alternate R` times the two sizes taking turns and prints each one's cost
 /// per particle-step and their ratio (the ratio printed is the two costs' ratio); a count of rounds it cannot use
 /// is refused with the flag named.

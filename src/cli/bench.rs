@@ -43,6 +43,7 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     };
     let mut best_at_once = f64::INFINITY;
     let mut profiles = vec![StepProfile::default(); args.threads.len()];
+    let mut step_minima: Vec<Vec<u64>> = vec![Vec::new(); args.threads.len()];
     let (mut rebuilds, mut timed) = (0u64, 0u64);
     for _ in 0..args.repeat.max(1) {
         for (k, &t) in args.threads.iter().enumerate() {
@@ -57,9 +58,11 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
             let took = t0.elapsed().as_secs_f64();
             rebuilds += sim.world.resource::<crate::collision::NeighborList>().builds - builds;
             timed += args.steps;
+            let profile = sim.world.resource::<StepProfile>();
+            fold_step_minima(&mut step_minima[k], &profile.step_ns);
             if took < best[k] {
                 best[k] = took;
-                profiles[k] = sim.world.resource::<StepProfile>().clone();
+                profiles[k] = profile.clone();
             }
         }
         if !at_once.is_empty() {
@@ -100,8 +103,42 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     }
     if args.profile {
         print_profiles(&args.threads, &profiles);
+        print_step_minima(&args.threads, &step_minima, n, args.repeat);
     }
     append_bench_csv(args.csv.as_deref(), &csv)
+}
+
+/// Keep, step by step, the shorter of `minima` and `steps` (\[ns\]; `minima` empty: the first run's).
+/// Every repetition restores the same bed and runs the same steps bit for bit, so step k is the same work
+/// in every repetition and its shortest time is the one the host disturbed least.
+fn fold_step_minima(minima: &mut Vec<u64>, steps: &[u64]) {
+    if minima.is_empty() {
+        minima.extend_from_slice(steps);
+    } else {
+        for (m, &t) in minima.iter_mut().zip(steps) {
+            *m = (*m).min(t);
+        }
+    }
+}
+
+/// `--profile`'s last lines: the steps' times summed with each step at its shortest over the repetitions.
+/// On a shared host a vCPU stalled for tens of microseconds lands in a few per cent of the steps, on two
+/// threads as a wait of the other: this sum leaves those out (and is therefore a bound from below, not a
+/// throughput: the rates above are).
+fn print_step_minima(threads: &[usize], minima: &[Vec<u64>], n: usize, repeat: usize) {
+    if repeat < 2 || minima.iter().any(|m| m.is_empty()) {
+        return;
+    }
+    println!("each step at its shortest of the {repeat} repetitions (the same steps, bit for bit), summed:");
+    let sums: Vec<f64> = minima.iter().map(|m| m.iter().sum::<u64>() as f64 * 1e-9).collect();
+    for ((&t, m), &sum) in threads.iter().zip(minima).zip(&sums) {
+        println!(
+            "threads {t}: {:.1} µs/step, {:.3} M particle-steps/s, speed-up {:.2}",
+            sum / m.len() as f64 * 1e6,
+            n as f64 * m.len() as f64 / sum / 1e6,
+            sums[0] / sum
+        );
+    }
 }
 
 /// `grist bench --at-once`: every simulation restored from the bed and warmed up on its own thread, then
@@ -339,4 +376,18 @@ fn alternate(
         }
     }
     Ok(csv)
+}
+
+#[cfg(test)]
+mod tests {
+    /// The fold keeps, step by step, the shortest time seen; the first run's times as they are.
+    #[test]
+    fn step_minima_are_elementwise() {
+        let mut m = Vec::new();
+        super::fold_step_minima(&mut m, &[5, 9, 4]);
+        assert_eq!(m, [5, 9, 4]);
+        super::fold_step_minima(&mut m, &[7, 2, 4]);
+        super::fold_step_minima(&mut m, &[6, 3, 1]);
+        assert_eq!(m, [5, 2, 1]);
+    }
 }

@@ -25,6 +25,9 @@ pub const SETS: [(StepSystems, &str); 13] = [
     (StepSystems::Last, "Last"),
 ];
 
+/// Steps whose times [`StepProfile::step_ns`] keeps (8 MiB); later steps are summed by set only.
+pub const MAX_RECORDED_STEPS: usize = 1 << 20;
+
 /// Accumulated wall time per set.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct StepProfile {
@@ -34,7 +37,10 @@ pub struct StepProfile {
     pub per_set: [Duration; 13],
     /// Steps recorded.
     pub steps: u64,
+    /// Each recorded step's time, first marker to last \[ns\], in step order.
+    pub step_ns: Vec<u64>,
     last: Option<Instant>,
+    step_start: Option<Instant>,
 }
 
 impl StepProfile {
@@ -63,8 +69,16 @@ fn mark<const K: usize>(mut p: ResMut<StepProfile>) {
         p.per_set[K - 1] += now - t;
     }
     p.last = if K == SETS.len() { None } else { Some(now) };
+    if K == 0 {
+        p.step_start = Some(now);
+    }
     if K == SETS.len() {
         p.steps += 1;
+        if let Some(t) = p.step_start.take()
+            && p.step_ns.len() < MAX_RECORDED_STEPS
+        {
+            p.step_ns.push((now - t).as_nanos() as u64);
+        }
     }
 }
 
