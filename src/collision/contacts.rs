@@ -419,7 +419,10 @@ impl Reorder {
             debug_assert_eq!(dest[e as usize], NONE, "Reorder: index {e} listed twice");
             dest[e as usize] = k as u32;
         }
-        let mut moves = Vec::with_capacity(from.len() + from.len() / 8 + 1);
+        // At most two moves per kept element (a chain's start and its places), reserved at once: growing by
+        // doubling would hold the old and the new buffer at once, at a large run's rebuild (its memory peak);
+        // reserved pages beyond those written are not resident.
+        let mut moves = Vec::with_capacity(2 * from.len() + 1);
         for start in 0..len {
             let mut to = std::mem::replace(&mut dest[start], NONE);
             if to == NONE || to as usize == start {

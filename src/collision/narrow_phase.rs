@@ -44,7 +44,10 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, m
         n += keep as usize;
     }
     from.truncate(n);
+    // the old slot index and the flags are done with: freed before the reorder's moves exist (a large run's
+    // memory peak is a rebuild)
     drop(alive);
+    pc.of_slot = of_slot;
     let old_real = pc.count_real();
     // 2. reorder the arrays in place (a copy would hold old and new at once: a large run's peak); the pairs
     //    first, then the force reduction's index of the reordered entries beside the other arrays' reorders
@@ -63,7 +66,6 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, m
             reorder.apply(out, room);
         },
     );
-    pc.of_slot = of_slot;
     let new_real = pc.count_real();
     pc.lost += (old_real - new_real) as u64;
     if old_real != new_real {

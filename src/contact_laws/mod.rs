@@ -270,7 +270,10 @@ impl LawRegistry {
 }
 
 /// Keep law history aligned with the pair slots after a Verlet rebuild (set `BroadPhase`).
-pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<ContactHistory<L>>) {
+pub fn remap_history<L: ContactLaw>(mut pc: ResMut<PairContacts>, mut hist: ResMut<ContactHistory<L>>) {
+    // the moves are done with once the history has followed them (they are a large run's rebuild-time memory)
+    // (taken only when set: a mutable access marks the resource changed)
+    let reorder = if pc.reorder.is_some() { pc.reorder.take() } else { None };
     let Some(remap) = &pc.remap else { return };
     // entries the history does not cover yet get the default, as on `align_history`
     let covered = remap.iter().map(|&o| o as usize + 1).max().unwrap_or(0);
@@ -279,7 +282,7 @@ pub fn remap_history<L: ContactLaw>(pc: Res<PairContacts>, mut hist: ResMut<Cont
     }
     // the moves that reordered the entries, when the history is as long as the entries were (it is, but
     // for a state restored or resized in between)
-    match &pc.reorder {
+    match &reorder {
         Some(reorder) if reorder.len() == hist.pair.len() => reorder.apply(&mut hist.pair, remap.capacity()),
         _ => crate::collision::contacts::gather_in_place(&mut hist.pair, remap, remap.capacity()),
     }
