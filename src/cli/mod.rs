@@ -330,7 +330,7 @@ pub struct BenchArgs {
     /// host conditions (0: off)
     #[arg(long, default_value_t = 0)]
     pub scaling_alternate: u64,
-    /// Also print the time per step of every schedule set (each set's systems, timed by markers).
+    /// Also print the time per step of every schedule set (each set's systems, timed by markers) and, with `--repeat` of 2 or more, the steps summed each at its shortest over the repetitions (the same steps bit for bit: the time without the host's stalls, a bound from below).
     #[arg(long)]
     pub profile: bool,
     /// Also time the largest thread count as that many simulations side by side, one thread each (how
