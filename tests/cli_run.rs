@@ -69,22 +69,30 @@ fn run_reports_schema_and_power_growing_with_speed() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `grist bench` on a short slice scene written to a fresh temporary folder named for `tag`, with `args`; the
+/// folder (to remove at the end) and the standard output of a run that must succeed.
+fn bench_short_slice(tag: &str, args: &[&str]) -> (std::path::PathBuf, String) {
+    let dir = std::env::temp_dir().join(format!("grist_bench_{tag}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = common::short_slice(&dir, 0.2);
+    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
+        .args(["bench", scene.to_str().unwrap()])
+        .args(args)
+        .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    (dir, stdout)
+}
+
 /// `grist bench --profile` prints the time per step of every schedule set; the sets with work get time, and
 /// together they are the step (the markers bracket the whole schedule; what lies outside is the step loop).
 /// Best of three runs: a run in which the process lost the processor between two steps (outside every set) has
 /// its sets short of its step (a fresh clone's CI failed so, 228.8 against 246.5 µs, while the machine was busy).
 #[test]
 fn bench_profile_lists_every_set() {
-    let dir = std::env::temp_dir().join(format!("grist_bench_profile_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let scene = common::short_slice(&dir, 0.2);
-    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
-        .args(["bench", scene.to_str().unwrap(), "--steps", "300", "--repeat", "3", "--threads", "1", "--profile"])
-        .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    let (dir, stdout) = bench_short_slice("profile", &["--steps", "300", "--repeat", "3", "--threads", "1", "--profile"]);
     // "threads 1: 0.123 s, … M particle-steps/s, 410.0 µs/step, speed-up 1.00"
     let line = stdout.lines().find(|l| l.starts_with("threads 1:")).expect("a result line");
     let step_us: f64 = line.split(", ").find(|f| f.ends_with("µs/step")).unwrap().trim_end_matches(" µs/step").parse().unwrap();
@@ -123,16 +131,7 @@ fn bench_profile_lists_every_set() {
 /// and the rate it prints is the particles × steps over that sum.
 #[test]
 fn bench_profile_sums_each_step_at_its_shortest() {
-    let dir = std::env::temp_dir().join(format!("grist_bench_minima_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let scene = common::short_slice(&dir, 0.2);
-    let o = Command::new(env!("CARGO_BIN_EXE_grist"))
-        .args(["bench", scene.to_str().unwrap(), "--steps", "100", "--repeat", "2", "--threads", "1,2", "--profile"])
-        .args(["--cache-dir", dir.join("cache").to_str().unwrap()])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "grist bench failed: {}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    let (dir, stdout) = bench_short_slice("minima", &["--steps", "100", "--repeat", "2", "--threads", "1,2", "--profile"]);
     let header = stdout.lines().find(|l| l.contains(" particles, ")).unwrap_or_else(|| panic!("no header line:\n{stdout}"));
     let particles: f64 = header.split_whitespace().next().unwrap().parse().expect("the header starts with the particle count");
     let field = |line: &str, unit: &str| -> f64 {
