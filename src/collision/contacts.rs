@@ -358,7 +358,7 @@ impl PairIncidence {
         // Entries sorted by pair (after every rebuild) list each particle's partners in order already: its
         // entries as body 2, (i, p) with i < p, come first, by i, then those as body 1, (p, j), by j. Only
         // other entry orders need the particles' runs checked (a linear test instead of a lookup of every
-        // item's partner: the check was most of a build).
+        // item's partner: the check was about half of a build, ~85 → ~44 µs a drum rebuild).
         if !pairs.is_sorted() {
             for p in 0..n {
                 let a = self.start[p] as usize;
