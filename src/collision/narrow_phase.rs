@@ -162,17 +162,27 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
             .into_par_iter()
             .enumerate()
             .map(|(chunk, (pairs, of_slot))| {
-                // Branch-free: every slot's distance is tested and its index written, the count advancing only
-                // on a hit. Whether a slot has an entry is a coin toss (~40 % have one), and a branch on it was
-                // mispredicted on most slots: NarrowPhase 96 → 72 µs a drum step on one thread (the two variants
-                // on alternating steps of one process). Fresh contacts are a few a step: the copy is short.
-                let mut hits = [0u32; FRESH_CHUNK];
-                let mut n = 0;
-                for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
-                    hits[n] = k as u32;
-                    n += ((e == NO_ENTRY) & touches(c, pair)) as usize;
+                // Branch-free over the slots: every slot's distance is tested and its hit set as a bit of a
+                // word of 64 slots, whose few set bits are then listed. Whether a slot has an entry is a coin
+                // toss (~35 % have one): a branch on it was mispredicted on most slots (Intel Xeon host:
+                // NarrowPhase 96 → 72 µs a drum step with the earlier branch-free form). That form wrote every
+                // slot's index at the running count of hits, a store whose address waits for the previous slot's
+                // test; on the AMD EPYC host the scan then ran at ~26 cycles a slot, 130–138 µs a drum step on
+                // one thread, against 38 µs for the mask (the forms side by side in one process). The mask is
+                // carried in a register: no store and no branch but the rare one on a word with a hit.
+                let mut hits = Vec::new();
+                for (word, (pairs, of_slot)) in pairs.chunks(64).zip(of_slot.chunks(64)).enumerate() {
+                    let mut mask = 0u64;
+                    for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
+                        mask |= (((e == NO_ENTRY) & touches(c, pair)) as u64) << k;
+                    }
+                    let first = (chunk * FRESH_CHUNK + word * 64) as u32;
+                    while mask != 0 {
+                        hits.push(first + mask.trailing_zeros());
+                        mask &= mask - 1;
+                    }
                 }
-                hits[..n].iter().map(|&k| (chunk * FRESH_CHUNK) as u32 + k).collect::<Vec<u32>>()
+                hits
             })
             .collect()
     };
