@@ -312,3 +312,41 @@ fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut
     *wc = next;
     super::keep_small_buffers(chunks);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fresh-pair scan appends exactly the touching slots without an entry, in slot order, across its
+    /// 64-slot words and its 1024-slot tasks (hits on the first and last slot of a word and of a task).
+    #[test]
+    fn fresh_scan_appends_exactly_the_touching_slots_in_slot_order() {
+        let mut c = ParticleCache::default();
+        c.resize(3);
+        c.radius = vec![1.0; 3];
+        c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0]; // 0–1 overlap, 0–2 apart
+        let slots = 2600;
+        let touching = |s: usize| s % 7 == 0 || s % 64 == 63 || s % 64 == 0 || s % 1024 == 1023 || s == slots - 1;
+        let has_entry = |s: usize| s % 3 == 0;
+        let mut list = NeighborList::with_skin(0.1);
+        list.pairs = (0..slots).map(|s| if touching(s) { [0, 1] } else { [0, 2] }).collect();
+        let mut pc = PairContacts::default();
+        pc.of_slot = vec![NO_ENTRY; slots];
+        for s in (0..slots).filter(|&s| has_entry(s)) {
+            pc.of_slot[s] = pc.push(list.pairs[s], Touch::Existing, PairPoint { normal: DVec3::X, overlap_m: 0.5 });
+        }
+        let before = pc.len();
+        for threads in [1, 2] {
+            let mut pc = pc.clone();
+            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| pair_contacts(&list, &c, &mut pc));
+            let want: Vec<usize> = (0..slots).filter(|&s| touching(s) && !has_entry(s)).collect();
+            assert!((0..slots.div_ceil(64)).all(|w| want.iter().any(|&s| s / 64 == w)), "the pattern has hits in every word");
+            let mut got: Vec<(u32, usize)> = (0..slots).filter(|&s| pc.of_slot[s] != NO_ENTRY && pc.of_slot[s] as usize >= before).map(|s| (pc.of_slot[s], s)).collect();
+            got.sort();
+            assert_eq!(got.iter().map(|&(_, s)| s).collect::<Vec<_>>(), want, "{threads} thread(s)");
+            assert_eq!(pc.len(), before + want.len());
+            assert!((before..pc.len()).all(|e| pc.touch[e] == Touch::New && pc.pair[e] == [0, 1]));
+            assert!((0..before).all(|e| pc.touch[e] == Touch::Existing));
+        }
+    }
+}
