@@ -341,7 +341,8 @@ mod tests {
             rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| pair_contacts(&list, &c, &mut pc));
             let want: Vec<usize> = (0..slots).filter(|&s| touching(s) && !has_entry(s)).collect();
             assert!((0..slots.div_ceil(64)).all(|w| want.iter().any(|&s| s / 64 == w)), "the pattern has hits in every word");
-            let mut got: Vec<(u32, usize)> = (0..slots).filter(|&s| pc.of_slot[s] != NO_ENTRY && pc.of_slot[s] as usize >= before).map(|s| (pc.of_slot[s], s)).collect();
+            let mut got: Vec<(u32, usize)> =
+                (0..slots).filter(|&s| pc.of_slot[s] != NO_ENTRY && pc.of_slot[s] as usize >= before).map(|s| (pc.of_slot[s], s)).collect();
             got.sort();
             assert_eq!(got.iter().map(|&(_, s)| s).collect::<Vec<_>>(), want, "{threads} thread(s)");
             assert_eq!(pc.len(), before + want.len());
