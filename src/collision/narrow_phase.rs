@@ -326,12 +326,11 @@ mod tests {
         c.radius = vec![1.0; 3];
         c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0]; // 0–1 overlap, 0–2 apart
         let slots = 2600;
-        let touching = |s: usize| s % 7 == 0 || s % 64 == 63 || s % 64 == 0 || s % 1024 == 1023 || s == slots - 1;
-        let has_entry = |s: usize| s % 3 == 0;
+        let touching = |s: usize| s.is_multiple_of(7) || s % 64 == 63 || s.is_multiple_of(64) || s % 1024 == 1023 || s == slots - 1;
+        let has_entry = |s: usize| s.is_multiple_of(3);
         let mut list = NeighborList::with_skin(0.1);
         list.pairs = (0..slots).map(|s| if touching(s) { [0, 1] } else { [0, 2] }).collect();
-        let mut pc = PairContacts::default();
-        pc.of_slot = vec![NO_ENTRY; slots];
+        let mut pc = PairContacts { of_slot: vec![NO_ENTRY; slots], ..Default::default() };
         for s in (0..slots).filter(|&s| has_entry(s)) {
             pc.of_slot[s] = pc.push(list.pairs[s], Touch::Existing, PairPoint { normal: DVec3::X, overlap_m: 0.5 });
         }
