@@ -335,11 +335,13 @@ mod tests {
             pc.of_slot[s] = pc.push(list.pairs[s], Touch::Existing, PairPoint { normal: DVec3::X, overlap_m: 0.5 });
         }
         let before = pc.len();
+        let want: Vec<usize> = (0..slots).filter(|&s| touching(s) && !has_entry(s)).collect();
+        assert!((0..slots.div_ceil(64)).all(|w| want.iter().any(|&s| s / 64 == w)), "the pattern has hits in every word");
+        // first and last slot of a word (64, 127) and of a task (1024, 2047), and the list's last slot
+        assert!([64, 127, 1024, 2047, slots - 1].iter().all(|s| want.contains(s)), "the pattern hits the boundaries");
         for threads in [1, 2] {
             let mut pc = pc.clone();
             rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| pair_contacts(&list, &c, &mut pc));
-            let want: Vec<usize> = (0..slots).filter(|&s| touching(s) && !has_entry(s)).collect();
-            assert!((0..slots.div_ceil(64)).all(|w| want.iter().any(|&s| s / 64 == w)), "the pattern has hits in every word");
             let mut got: Vec<(u32, usize)> =
                 (0..slots).filter(|&s| pc.of_slot[s] != NO_ENTRY && pc.of_slot[s] as usize >= before).map(|s| (pc.of_slot[s], s)).collect();
             got.sort();
