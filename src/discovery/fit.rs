@@ -102,91 +102,19 @@ impl Candidate {
         }
     }
 
-    /// The interpolation nodes sorted by θ: (θ, probe index or −1 for θ_off), and how many (≤
-    /// [`MAX_NODES`]; no allocation: this runs millions of times per fit).
-    fn nodes(&self) -> ([(f64, i8); MAX_NODES], usize) {
-        let mut v = [(0.0, -1i8); MAX_NODES];
-        v[0] = (self.off, -1);
-        let mut m = 1;
-        for (k, p) in self.probes.iter().take(MAX_NODES - 1).enumerate() {
-            // insertion sort
-            let mut j = m;
-            while j > 0 && v[j - 1].0 > p.value {
-                v[j] = v[j - 1];
-                j -= 1;
-            }
-            v[j] = (p.value, k as i8);
-            m += 1;
-        }
-        (v, m)
-    }
-
     /// The distance from θ to the nearest interpolation node (θ_off or a probe).
     pub fn distance_to_nearest_node(&self, theta: f64) -> f64 {
         self.probes.iter().map(|p| p.value).chain([self.off]).map(|x| (x - theta).abs()).fold(f64::INFINITY, f64::min)
     }
 
-    /// The segment of the nodes holding θ (clamped to the ends) and θ's position in it, t ∈ [0, 1].
-    fn segment(x: &[f64], theta: f64) -> (usize, f64) {
-        let last = x.len() - 2;
-        let k = (0..=last).find(|&k| theta <= x[k + 1]).unwrap_or(last);
-        let t = ((theta - x[k]) / (x[k + 1] - x[k])).clamp(0.0, 1.0);
-        (k, t)
-    }
-
-    /// ΔP at speed i for value θ: monotone piecewise-cubic (Fritsch–Carlson) interpolation through
-    /// (θ_off, 0) and the probes, so a response that saturates quickly (rolling resistance) is followed
-    /// without the overshoot of a polynomial.
+    /// ΔP at speed i for value θ ([`Signature::delta_w`]; builds the signature: a fit uses [`Prepared`]).
     pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
-        let (nodes, m) = self.nodes();
-        if m < 2 {
-            return 0.0;
-        }
-        let (mut x, mut y, mut d) = ([0.0; MAX_NODES], [0.0; MAX_NODES], [0.0; MAX_NODES - 1]);
-        for k in 0..m {
-            x[k] = nodes[k].0;
-            y[k] = if nodes[k].1 >= 0 { self.probes[nodes[k].1 as usize].delta_w[i] } else { 0.0 };
-        }
-        for k in 0..m - 1 {
-            d[k] = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
-        }
-        let slope = |k: usize| -> f64 {
-            if k == 0 {
-                return d[0];
-            }
-            if k == m - 1 {
-                return d[m - 2];
-            }
-            if d[k - 1] * d[k] <= 0.0 {
-                return 0.0;
-            }
-            let (h0, h1) = (x[k] - x[k - 1], x[k + 1] - x[k]);
-            let (w1, w2) = (2.0 * h1 + h0, h1 + 2.0 * h0);
-            (w1 + w2) / (w1 / d[k - 1] + w2 / d[k])
-        };
-        let (k, t) = Self::segment(&x[..m], theta);
-        let h = x[k + 1] - x[k];
-        let (t2, t3) = (t * t, t * t * t);
-        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k]
-            + (t3 - 2.0 * t2 + t) * h * slope(k)
-            + (-2.0 * t3 + 3.0 * t2) * y[k + 1]
-            + (t3 - t2) * h * slope(k + 1)
+        Signature::of(self).delta_w(i, theta)
     }
 
-    /// Noise of the probe runs at θ, speed i: linear interpolation of their σ between the nodes around θ
-    /// (0 at θ_off, where the prediction is the baseline itself).
+    /// Noise of the probe runs at θ, speed i ([`Signature::probe_noise`]).
     fn probe_noise(&self, i: usize, theta: f64) -> f64 {
-        let (nodes, m) = self.nodes();
-        if m < 2 {
-            return 0.0;
-        }
-        let mut x = [0.0; MAX_NODES];
-        for k in 0..m {
-            x[k] = nodes[k].0;
-        }
-        let (k, t) = Self::segment(&x[..m], theta);
-        let s = |n: (f64, i8)| if n.1 >= 0 { self.probes[n.1 as usize].run_std_w.get(i).copied().unwrap_or(0.0) } else { 0.0 };
-        (1.0 - t) * s(nodes[k]) + t * s(nodes[k + 1])
+        Signature::of(self).probe_noise(i, theta)
     }
 
     /// Whether `theta` sits on a bound of the range (within 1 % of its width).
@@ -198,6 +126,119 @@ impl Candidate {
     /// Whether the effect acts on a measurement under `condition` (None: the moist bed's electrical power).
     fn acts_under(&self, condition: Option<Condition>) -> bool {
         condition.is_none_or(|c| c.keeps(self.kind == EffectKindTag::Engine, self.vanishes_when_dry))
+    }
+}
+
+/// A candidate's signature ready to evaluate: its interpolation nodes sorted by θ and, per speed, the
+/// power change, the Hermite slope and the probe noise at each node. Built once per fit ([`Prepared`])
+/// instead of at each of the fit's ~10⁵ evaluations (which sorted the nodes and recomputed the slopes
+/// every time: 80 % of the analytic tier's time); the arithmetic is the same, so are the bits.
+#[derive(Clone, Debug)]
+pub struct Signature {
+    /// Nodes: θ_off and the probes, ascending (at most [`MAX_NODES`]).
+    x: [f64; MAX_NODES],
+    m: usize,
+    /// Per speed: ΔP \[W\], the monotone cubic's slope \[W per unit θ\] and the probe runs' σ \[W\] at each node
+    /// (0 and 0 σ at θ_off).
+    y: Vec<[f64; MAX_NODES]>,
+    slope: Vec<[f64; MAX_NODES]>,
+    noise: Vec<[f64; MAX_NODES]>,
+}
+
+impl Signature {
+    /// The signature of `cand` (no nodes but θ_off: zero everywhere).
+    pub fn of(cand: &Candidate) -> Self {
+        // nodes (θ, probe index or −1 for θ_off), by insertion sort
+        let mut nodes = [(0.0, -1i8); MAX_NODES];
+        nodes[0] = (cand.off, -1);
+        let mut m = 1;
+        for (k, p) in cand.probes.iter().take(MAX_NODES - 1).enumerate() {
+            let mut j = m;
+            while j > 0 && nodes[j - 1].0 > p.value {
+                nodes[j] = nodes[j - 1];
+                j -= 1;
+            }
+            nodes[j] = (p.value, k as i8);
+            m += 1;
+        }
+        let mut x = [0.0; MAX_NODES];
+        for k in 0..m {
+            x[k] = nodes[k].0;
+        }
+        let speeds = cand.probes.iter().map(|p| p.delta_w.len()).max().unwrap_or(0);
+        let (mut y, mut slope, mut noise) =
+            (vec![[0.0; MAX_NODES]; speeds], vec![[0.0; MAX_NODES]; speeds], vec![[0.0; MAX_NODES]; speeds]);
+        for i in 0..speeds {
+            for k in 0..m {
+                if nodes[k].1 >= 0 {
+                    let p = &cand.probes[nodes[k].1 as usize];
+                    y[i][k] = p.delta_w[i];
+                    noise[i][k] = p.run_std_w.get(i).copied().unwrap_or(0.0);
+                }
+            }
+            if m >= 2 {
+                slope[i] = Self::slopes(&x, &y[i], m);
+            }
+        }
+        Self { x, m, y, slope, noise }
+    }
+
+    /// Fritsch–Carlson slopes at the m ≥ 2 nodes: one-sided at the ends, zero at a local extremum, the
+    /// weighted harmonic mean of the two secants elsewhere.
+    fn slopes(x: &[f64; MAX_NODES], y: &[f64; MAX_NODES], m: usize) -> [f64; MAX_NODES] {
+        let mut d = [0.0; MAX_NODES - 1];
+        for k in 0..m - 1 {
+            d[k] = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
+        }
+        let mut s = [0.0; MAX_NODES];
+        for (k, sk) in s.iter_mut().enumerate().take(m) {
+            *sk = if k == 0 {
+                d[0]
+            } else if k == m - 1 {
+                d[m - 2]
+            } else if d[k - 1] * d[k] <= 0.0 {
+                0.0
+            } else {
+                let (h0, h1) = (x[k] - x[k - 1], x[k + 1] - x[k]);
+                let (w1, w2) = (2.0 * h1 + h0, h1 + 2.0 * h0);
+                (w1 + w2) / (w1 / d[k - 1] + w2 / d[k])
+            };
+        }
+        s
+    }
+
+    /// The segment of the nodes holding θ (clamped to the ends) and θ's position in it, t ∈ [0, 1].
+    fn segment(&self, theta: f64) -> (usize, f64) {
+        let x = &self.x[..self.m];
+        let last = x.len() - 2;
+        let k = (0..=last).find(|&k| theta <= x[k + 1]).unwrap_or(last);
+        let t = ((theta - x[k]) / (x[k + 1] - x[k])).clamp(0.0, 1.0);
+        (k, t)
+    }
+
+    /// ΔP at speed i for value θ: monotone piecewise-cubic (Fritsch–Carlson) interpolation through
+    /// (θ_off, 0) and the probes, so a response that saturates quickly (rolling resistance) is followed
+    /// without the overshoot of a polynomial.
+    pub fn delta_w(&self, i: usize, theta: f64) -> f64 {
+        if self.m < 2 {
+            return 0.0;
+        }
+        let (y, s) = (&self.y[i], &self.slope[i]);
+        let (k, t) = self.segment(theta);
+        let h = self.x[k + 1] - self.x[k];
+        let (t2, t3) = (t * t, t * t * t);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k] + (t3 - 2.0 * t2 + t) * h * s[k] + (-2.0 * t3 + 3.0 * t2) * y[k + 1] + (t3 - t2) * h * s[k + 1]
+    }
+
+    /// Noise of the probe runs at θ, speed i: linear interpolation of their σ between the nodes around θ
+    /// (0 at θ_off, where the prediction is the baseline itself).
+    pub fn probe_noise(&self, i: usize, theta: f64) -> f64 {
+        if self.m < 2 {
+            return 0.0;
+        }
+        let (k, t) = self.segment(theta);
+        let n = &self.noise[i];
+        (1.0 - t) * n[k] + t * n[k + 1]
     }
 }
 
@@ -302,6 +343,64 @@ impl Problem {
         (o.meas_std_w.powi(2) + self.base_std_w[o.speed].powi(2)).sqrt()
     }
 
+    /// This problem with its candidates' signatures built, for evaluating many models ([`Prepared`]).
+    pub fn prepared(&self) -> Prepared<'_> {
+        Prepared { pb: self, sig: self.candidates.iter().map(Signature::of).collect() }
+    }
+
+    /// Predicted (shaft, reported) power at speed i with the given (candidate index, value) set.
+    pub fn predict_at(&self, set: &[(usize, f64)], i: usize) -> (f64, f64) {
+        self.prepared().predict_at(set, i)
+    }
+
+    /// The set's predicted power under each of the other conditions, in [`Problem::conditions`] order.
+    pub fn predict_conditions(&self, set: &[(usize, f64)]) -> Vec<f64> {
+        self.prepared().predict_conditions(set)
+    }
+
+    /// Predicted reported power per speed with the given (candidate index, value) set.
+    pub fn predict(&self, set: &[(usize, f64)]) -> Vec<f64> {
+        self.prepared().predict(set)
+    }
+
+    /// χ² of the set's prediction over the speeds in `mask` ([`Prepared::chi2_of`]).
+    pub fn chi2_of(&self, set: &[(usize, f64)], mask: &[bool]) -> f64 {
+        self.prepared().chi2_of(set, mask)
+    }
+
+    /// Whether candidate c's signature at θ is resolved: its predicted change over the speeds is significant
+    /// (p < 0.05, χ² with one degree of freedom per speed) against the noise of that change — its probe runs'
+    /// and the baseline run's. An effect whose change is within that noise can lower χ² only through the σ
+    /// its probe noise adds to the points it acts on, which says nothing about the effect; such a model is not
+    /// a candidate answer as the second effect of a pair ([`decide`]). Observation effects (no runs) and
+    /// noise-free signatures are resolved when they change anything.
+    pub fn signature_resolved(&self, c: usize, theta: f64) -> bool {
+        let cand = &self.candidates[c];
+        if cand.kind != EffectKindTag::Engine {
+            return true;
+        }
+        let sig = Signature::of(cand);
+        let z2: f64 =
+            (0..self.n()).map(|i| z2_or_exact(sig.delta_w(i, theta), sig.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2))).sum();
+        z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
+    }
+}
+
+/// A [`Problem`] with its candidates' [`Signature`]s built: what a fit evaluates, ~10⁵ times per model.
+/// Built from the problem as it is, so a probe added since (step 5's checks) needs a new one.
+pub struct Prepared<'a> {
+    pb: &'a Problem,
+    sig: Vec<Signature>,
+}
+
+impl std::ops::Deref for Prepared<'_> {
+    type Target = Problem;
+    fn deref(&self) -> &Problem {
+        self.pb
+    }
+}
+
+impl Prepared<'_> {
     /// Predicted (shaft, reported) power at speed i with the given (candidate index, value) set.
     #[inline]
     pub fn predict_at(&self, set: &[(usize, f64)], i: usize) -> (f64, f64) {
@@ -316,7 +415,7 @@ impl Problem {
         for &(c, v) in set {
             let cand = &self.candidates[c];
             if cand.kind == EffectKindTag::Engine && cand.acts_under(condition) {
-                p += cand.delta_w(i, v);
+                p += self.sig[c].delta_w(i, v);
             }
         }
         let shaft = p;
@@ -349,7 +448,7 @@ impl Problem {
         let mut sim = sb * sb;
         for &(c, th) in set {
             if self.candidates[c].kind == EffectKindTag::Engine {
-                let s = self.candidates[c].probe_noise(i, th);
+                let s = self.sig[c].probe_noise(i, th);
                 sim += s * s;
             }
         }
@@ -384,7 +483,7 @@ impl Problem {
     /// χ² of the data points at speed i — its power (when `with_power`) and its other-condition powers —
     /// with their covariance: each measurement's own σ², and the simulation noise they share (the baseline
     /// run's, and the probe runs' of every engine effect acting on both points, scaled by each point's
-    /// observation factor) — for a lone power, the same as [`Problem::variance`] (which that case uses, for the
+    /// observation factor) — for a lone power, the same as [`Prepared::variance`] (which that case uses, for the
     /// same bits as before the conditions). Counted as independent, one run's deviation would weigh once per point.
     fn block_chi2(&self, set: &[(usize, f64)], i: usize, with_power: bool) -> f64 {
         const MAX: usize = 1 + Condition::ALL.len();
@@ -415,7 +514,7 @@ impl Problem {
                 for &(c, th) in set {
                     let cand = &self.candidates[c];
                     if cand.kind == EffectKindTag::Engine && cand.acts_under(ca) && cand.acts_under(cb) {
-                        shared += cand.probe_noise(i, th).powi(2);
+                        shared += self.sig[c].probe_noise(i, th).powi(2);
                     }
                 }
                 cov[a][b] = pts[a].3 * pts[b].3 * shared + if a == b { pts[a].2.powi(2) } else { 0.0 };
@@ -427,23 +526,6 @@ impl Problem {
             r[k] = p.1;
         }
         quadratic_form_inverse(&cov, &r, m)
-    }
-
-    /// Whether candidate c's signature at θ is resolved: its predicted change over the speeds is significant
-    /// (p < 0.05, χ² with one degree of freedom per speed) against the noise of that change — its probe runs'
-    /// and the baseline run's. An effect whose change is within that noise can lower χ² only through the σ
-    /// its probe noise adds to the points it acts on, which says nothing about the effect; such a model is not
-    /// a candidate answer as the second effect of a pair ([`decide`]). Observation effects (no runs) and
-    /// noise-free signatures are resolved when they change anything.
-    pub fn signature_resolved(&self, c: usize, theta: f64) -> bool {
-        let cand = &self.candidates[c];
-        if cand.kind != EffectKindTag::Engine {
-            return true;
-        }
-        let z2: f64 = (0..self.n())
-            .map(|i| z2_or_exact(cand.delta_w(i, theta), cand.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2)))
-            .sum();
-        z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
     }
 
     /// z-score of the set's prediction at speed i.
@@ -488,7 +570,7 @@ fn observe(name: &str, value: f64, power_w: f64, torque_nm: f64) -> f64 {
 }
 
 /// Best value of candidate `c` alone on the speeds in `mask` (grid, then golden section).
-pub fn fit_single(pb: &Problem, c: usize, mask: &[bool]) -> f64 {
+pub fn fit_single(pb: &Prepared, c: usize, mask: &[bool]) -> f64 {
     let cand = &pb.candidates[c];
     let (lo, hi) = (cand.min, cand.max);
     let f = |v: f64| pb.chi2_of(&[(c, v)], mask);
@@ -508,7 +590,7 @@ pub fn fit_single(pb: &Problem, c: usize, mask: &[bool]) -> f64 {
 }
 
 /// Best values of candidates a and b together (grid, then alternating golden sections).
-pub fn fit_pair(pb: &Problem, a: usize, b: usize, mask: &[bool]) -> (f64, f64) {
+pub fn fit_pair(pb: &Prepared, a: usize, b: usize, mask: &[bool]) -> (f64, f64) {
     let (ca, cb) = (&pb.candidates[a], &pb.candidates[b]);
     let f = |x: f64, y: f64| pb.chi2_of(&[(a, x), (b, y)], mask);
     let n = 24;
@@ -603,7 +685,7 @@ fn curvature_std(f: impl Fn(f64) -> f64, v: f64, lo: f64, hi: f64) -> f64 {
     if d2 > 0.0 { (2.0 / d2).sqrt() } else { f64::INFINITY }
 }
 
-fn fit_set(pb: &Problem, idx: &[usize], mask: &[bool]) -> Vec<(usize, f64)> {
+fn fit_set(pb: &Prepared, idx: &[usize], mask: &[bool]) -> Vec<(usize, f64)> {
     match idx {
         [] => Vec::new(),
         [a] => vec![(*a, fit_single(pb, *a, mask))],
@@ -617,6 +699,7 @@ fn fit_set(pb: &Problem, idx: &[usize], mask: &[bool]) -> Vec<(usize, f64)> {
 
 /// Fit and score the model made of candidates `idx` (empty: the baseline).
 pub fn score(pb: &Problem, idx: &[usize], chi2_baseline: f64) -> ModelScore {
+    let pb = &pb.prepared();
     let n = pb.n();
     // the weighed charge is one more data point (never left out: it is not a speed)
     let n_data = pb.data_points();
@@ -1212,6 +1295,40 @@ mod tests {
     }
 
     #[test]
+    fn a_signature_passes_through_its_nodes_monotonically_whatever_the_probe_order() {
+        // the knee's probes listed out of θ order, with a refuted check's node appended last
+        let mut c = knee_problem(0.15).candidates.remove(0);
+        c.probes.reverse();
+        c.probes.push(knee_probe(0.2621));
+        let sig = Signature::of(&c);
+        for i in 0..5 {
+            // exactly the probe's ΔP at each node, and 0 at θ_off (t = 0 or 1 leaves one Hermite term)
+            for p in &c.probes {
+                assert_eq!(sig.delta_w(i, p.value), p.delta_w[i], "speed {i}, node {}", p.value);
+                assert_eq!(sig.probe_noise(i, p.value), p.run_std_w[i]);
+            }
+            assert_eq!(sig.delta_w(i, c.off), 0.0);
+            // ΔP falls monotonically from θ_off to the range's lower end (every node's ΔP is below the
+            // next higher θ's): no overshoot between nodes, and clamped beyond the ends
+            let samples: Vec<f64> = (0..=800).map(|k| sig.delta_w(i, 0.1 + 0.001 * k as f64)).collect();
+            assert!(samples.windows(2).all(|w| w[0] <= w[1]), "speed {i}: not monotone");
+            assert_eq!(sig.delta_w(i, 0.0), sig.delta_w(i, 0.1));
+            assert_eq!(sig.delta_w(i, 1.0), 0.0);
+            // the probe noise: linear between the nodes 0.2621 and 0.4 (σ ∝ ΔP's fraction of the baseline)
+            let (a, b) = (knee_probe(0.2621).run_std_w[i], knee_probe(0.4).run_std_w[i]);
+            let mid = sig.probe_noise(i, 0.5 * (0.2621 + 0.4));
+            assert!((mid - 0.5 * (a + b)).abs() <= 1e-15, "speed {i}: {mid} against {}", 0.5 * (a + b));
+        }
+        // the candidate's and the prepared problem's evaluations are the signature's
+        let mut pb = knee_problem(0.15);
+        pb.candidates[0] = c.clone();
+        let set = [(0, 0.3)];
+        let direct: Vec<f64> = (0..5).map(|i| BASE_W[i] + c.delta_w(i, 0.3)).collect();
+        assert_eq!(pb.prepared().predict(&set), direct);
+        assert_eq!(pb.predict(&set), direct);
+    }
+
+    #[test]
     fn a_check_refutes_a_bent_interpolation_and_the_refit_finds_the_value() {
         let truth = 0.15;
         let mut pb = knee_problem(truth);
@@ -1463,7 +1580,10 @@ mod tests {
         assert!(pb.signature_resolved(0, 1.0) && !pb.signature_resolved(1, 1.75));
         let (scores, v) = select(&pb);
         let noisy_pair = scores.iter().find(|m| m.label == "shape+density").unwrap();
-        assert!(noisy_pair.p_value >= P_CONSISTENT && noisy_pair.effects.iter().all(|e| !e.at_bound) && !noisy_pair.resolved, "{noisy_pair:?}");
+        assert!(
+            noisy_pair.p_value >= P_CONSISTENT && noisy_pair.effects.iter().all(|e| !e.at_bound) && !noisy_pair.resolved,
+            "{noisy_pair:?}"
+        );
         assert!(noisy_pair.chi2 < scores.iter().find(|m| m.label == "shape").unwrap().chi2 - LRT_1PCT, "{scores:?}");
         assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["shape".to_string()]), "{v:?}");
     }
