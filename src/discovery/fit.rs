@@ -236,8 +236,9 @@ impl Signature {
         if self.m < 2 {
             return 0.0;
         }
+        // a speed the probes hold no σ for has none (as a probe's missing `run_std_w` entry)
+        let Some(n) = self.noise.get(i) else { return 0.0 };
         let (k, t) = self.segment(theta);
-        let n = &self.noise[i];
         (1.0 - t) * n[k] + t * n[k + 1]
     }
 }
