@@ -1581,10 +1581,7 @@ mod tests {
         assert!(pb.signature_resolved(0, 1.0) && !pb.signature_resolved(1, 1.75));
         let (scores, v) = select(&pb);
         let noisy_pair = scores.iter().find(|m| m.label == "shape+density").unwrap();
-        assert!(
-            noisy_pair.p_value >= P_CONSISTENT && noisy_pair.effects.iter().all(|e| !e.at_bound) && !noisy_pair.resolved,
-            "{noisy_pair:?}"
-        );
+        assert!(noisy_pair.p_value >= P_CONSISTENT && noisy_pair.effects.iter().all(|e| !e.at_bound) && !noisy_pair.resolved, "{noisy_pair:?}");
         assert!(noisy_pair.chi2 < scores.iter().find(|m| m.label == "shape").unwrap().chi2 - LRT_1PCT, "{scores:?}");
         assert_eq!((v.kind.clone(), v.models.clone()), (VerdictKind::Named, vec!["shape".to_string()]), "{v:?}");
     }
