@@ -6,8 +6,9 @@
 //!    weighed and, at every speed, the power with the grains dried and at the shaft): every effect hidden
 //!    alone must be named, alone; its value within 25 % of |θ − θ_off|, and the mean |relative error| at
 //!    least halved by the corrected run (new seed); negative controls: nothing hidden, the hidden effect
-//!    removed from the library, two effects hidden at once. With less measured: density_scale on power alone
-//!    (ambiguous with its look-alike, with the advice to weigh the bed), and capillary_cohesion and
+//!    removed from the library, two effects hidden at once (both named, or the dominant one; the error
+//!    halved). With less measured: density_scale on power alone (ambiguous with its look-alike, with the
+//!    advice to weigh the bed), and capillary_cohesion and
 //!    drive_losses on power and charge (named, or ambiguous with the advice of the measurement that names
 //!    them above). All experiments share one cache of beds and runs, so the baseline and probe runs are
 //!    simulated once.
@@ -237,6 +238,9 @@ fn twin_experiments_on_the_test_scene() {
     // (With power data alone the pair was once named through density's look-alike rolling_resistance;
     // the weighed charge tells them apart.)
     assert!(names_both || dominant, "{:?}", d.verdict);
+    // and the corrected run (the first-named model, both effects when the pair is named) halves the error too
+    let after = d.mean_abs_rel_error_corrected.unwrap_or(f64::NAN);
+    assert!(after <= 0.5 * d.mean_abs_rel_error_baseline, "two effects: mean |rel err| {} -> {after}", d.mean_abs_rel_error_baseline);
     // power only (the charge not weighed): the density deficit and rolling resistance have collinear
     // signatures, so the verdict may name both; it must say so and say how to separate them
     let d = experiment("density_scale_power_only", &[("density_scale", 2.0)], None, true, POWER_ONLY);
