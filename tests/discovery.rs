@@ -8,10 +8,9 @@
 //!    least halved by the corrected run (new seed); negative controls: nothing hidden, the hidden effect
 //!    removed from the library, two effects hidden at once (both named, or the dominant one; the error
 //!    halved). With less measured: density_scale on power alone (ambiguous with its look-alike, with the
-//!    advice to weigh the bed), and capillary_cohesion and
-//!    drive_losses on power and charge (named, or ambiguous with the advice of the measurement that names
-//!    them above). All experiments share one cache of beds and runs, so the baseline and probe runs are
-//!    simulated once.
+//!    advice to weigh the bed), and capillary_cohesion and drive_losses on power and charge (named, or
+//!    ambiguous with the advice of the measurement that names them above). All experiments share one cache
+//!    of beds and runs, so the baseline and probe runs are simulated once.
 
 use std::path::PathBuf;
 use std::process::Command;
