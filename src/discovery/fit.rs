@@ -112,11 +112,6 @@ impl Candidate {
         Signature::of(self).delta_w(i, theta)
     }
 
-    /// Noise of the probe runs at θ, speed i ([`Signature::probe_noise`]).
-    fn probe_noise(&self, i: usize, theta: f64) -> f64 {
-        Signature::of(self).probe_noise(i, theta)
-    }
-
     /// Whether `theta` sits on a bound of the range (within 1 % of its width).
     pub fn at_bound(&self, theta: f64) -> bool {
         let w = self.max - self.min;
@@ -369,21 +364,9 @@ impl Problem {
         self.prepared().chi2_of(set, mask)
     }
 
-    /// Whether candidate c's signature at θ is resolved: its predicted change over the speeds is significant
-    /// (p < 0.05, χ² with one degree of freedom per speed) against the noise of that change — its probe runs'
-    /// and the baseline run's. An effect whose change is within that noise can lower χ² only through the σ
-    /// its probe noise adds to the points it acts on, which says nothing about the effect; such a model is not
-    /// a candidate answer as the second effect of a pair ([`decide`]). Observation effects (no runs) and
-    /// noise-free signatures are resolved when they change anything.
+    /// Whether candidate c's signature at θ is resolved ([`Prepared::signature_resolved`]).
     pub fn signature_resolved(&self, c: usize, theta: f64) -> bool {
-        let cand = &self.candidates[c];
-        if cand.kind != EffectKindTag::Engine {
-            return true;
-        }
-        let sig = Signature::of(cand);
-        let z2: f64 =
-            (0..self.n()).map(|i| z2_or_exact(sig.delta_w(i, theta), sig.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2))).sum();
-        z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
+        self.prepared().signature_resolved(c, theta)
     }
 }
 
@@ -527,6 +510,23 @@ impl Prepared<'_> {
             r[k] = p.1;
         }
         quadratic_form_inverse(&cov, &r, m)
+    }
+
+    /// Whether candidate c's signature at θ is resolved: its predicted change over the speeds is significant
+    /// (p < 0.05, χ² with one degree of freedom per speed) against the noise of that change — its probe runs'
+    /// and the baseline run's. An effect whose change is within that noise can lower χ² only through the σ
+    /// its probe noise adds to the points it acts on, which says nothing about the effect; such a model is not
+    /// a candidate answer as the second effect of a pair ([`decide`]). Observation effects (no runs) and
+    /// noise-free signatures are resolved when they change anything.
+    pub fn signature_resolved(&self, c: usize, theta: f64) -> bool {
+        let cand = &self.candidates[c];
+        if cand.kind != EffectKindTag::Engine {
+            return true;
+        }
+        let sig = &self.sig[c];
+        let z2: f64 =
+            (0..self.n()).map(|i| z2_or_exact(sig.delta_w(i, theta), sig.probe_noise(i, theta).powi(2) + self.base_std_w[i].powi(2))).sum();
+        z2.is_infinite() || chi2_p_value(z2, self.n()) < P_CONSISTENT
     }
 
     /// z-score of the set's prediction at speed i.
@@ -781,6 +781,7 @@ pub const COLLINEAR_COSINE: f64 = 0.98;
 
 /// Pairwise collinearity of the candidates' signatures (reference value, σ-weighted).
 pub fn collinearity(pb: &Problem) -> Vec<Collinearity> {
+    let pb = &pb.prepared();
     let sig: Vec<Vec<f64>> = pb
         .candidates
         .iter()
@@ -1158,13 +1159,14 @@ impl Problem {
     /// measured and interpolated changes, χ², p and verdict).
     pub fn judge_check(&self, check: &mut SignatureCheck, probe: &Probe) {
         let n = self.n();
+        let sig = &self.prepared().sig;
         check.measured_delta_w = probe.delta_w.clone();
-        check.interpolated_delta_w = (0..n).map(|i| check.set.iter().map(|&(c, v)| self.candidates[c].delta_w(i, v)).sum()).collect();
+        check.interpolated_delta_w = (0..n).map(|i| check.set.iter().map(|&(c, v)| sig[c].delta_w(i, v)).sum()).collect();
         let miss: Vec<f64> = (0..n).map(|i| check.measured_delta_w[i] - check.interpolated_delta_w[i]).collect();
         check.chi2 = (0..n)
             .map(|i| {
                 let var = probe.run_std_w.get(i).copied().unwrap_or(0.0).powi(2)
-                    + check.set.iter().map(|&(c, v)| self.candidates[c].probe_noise(i, v).powi(2)).sum::<f64>();
+                    + check.set.iter().map(|&(c, v)| sig[c].probe_noise(i, v).powi(2)).sum::<f64>();
                 z2_or_exact(miss[i], var)
             })
             .sum();
