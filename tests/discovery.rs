@@ -11,19 +11,25 @@
 //!    advice to weigh the bed), and capillary_cohesion and drive_losses on power and charge (named, or
 //!    ambiguous with the advice of the measurement that names them above). All experiments share one cache
 //!    of beds and runs, so the baseline and probe runs are simulated once.
+//! 3. The 225 DEM runs of 2 come from their recordings (`tests/reference/discovery/runs.txt`) after a sample
+//!    of 8 — one of every kind, every engine effect — is simulated afresh and must equal its recording bit for
+//!    bit (`recorded_runs_are_what_the_engine_computes`); the beds are deposited afresh.
+//!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 225 (~20 min on two cores), `=record` rewrites the recordings.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 
 use grist::discovery::fit::VerdictKind;
-use grist::discovery::measured::read_csv;
-use grist::discovery::runs::JobOptions;
 use grist::discovery::measured::ExtraMeasurements;
+use grist::discovery::measured::read_csv;
+use grist::discovery::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs};
 use grist::discovery::surrogate::{Outcome, confusion, format_confusion};
 use grist::discovery::{DiscoverOptions, Discovery, TwinOptions, discover, twin};
-use grist::effects::EffectRegistry;
-use grist::scene::load_scene;
+use grist::effects::{EffectKind, EffectRegistry};
 use grist::scene::schema::EffectSpec;
+use grist::scene::{Scene, load_scene};
 
 /// Table IV's five speeds.
 const SPEEDS: [f64; 5] = [0.48, 0.63, 0.95, 1.27, 1.58];
@@ -90,6 +96,188 @@ fn analytic_tier_confusion_matrix() {
 
 fn cache_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery-cache")
+}
+
+// ---- Where the DEM runs come from ----------------------------------------------------------------------
+//
+// The twin experiments need 225 mixing runs of the test slice (~20 min on two cores). Every run is
+// deterministic, so they are recorded (`tests/reference/discovery/runs.txt`, one cached run per line) and by
+// default the experiments read them, after a sample of them — the baseline at the slowest speed, its
+// replicate, a probe of every engine effect, the baseline on the corrected runs' new bed — has been simulated
+// afresh and found equal to its recording bit for bit. A change of the engine's results fails that check
+// with the command that re-records; a run the workflow asks for that is not recorded fails the test after
+// the experiments (so CI never quietly simulates for twenty minutes again).
+
+/// `GRIST_DISCOVERY_RUNS`: `recorded` (the default), `fresh` (simulate every run, check the sample against
+/// the recordings) or `record` (simulate every run and rewrite the recordings from them).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RunSource {
+    Recorded,
+    Fresh,
+    Record,
+}
+
+fn run_source() -> RunSource {
+    match std::env::var("GRIST_DISCOVERY_RUNS").as_deref() {
+        Err(_) | Ok("") | Ok("recorded") => RunSource::Recorded,
+        Ok("fresh") => RunSource::Fresh,
+        Ok("record") => RunSource::Record,
+        Ok(other) => panic!("GRIST_DISCOVERY_RUNS={other:?}: expected recorded, fresh or record"),
+    }
+}
+
+const RECORDINGS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/reference/discovery/runs.txt");
+const RERECORD: &str = "re-record them: GRIST_DISCOVERY_RUNS=record cargo test --release --test discovery (~20 min)";
+
+/// The recorded runs: cache file name → its JSON text, from lines `NAME JSON`.
+fn recordings() -> BTreeMap<String, String> {
+    let text = std::fs::read_to_string(RECORDINGS).unwrap_or_else(|e| panic!("cannot read {RECORDINGS}: {e}"));
+    text.lines()
+        .filter(|l| !l.is_empty())
+        .map(|l| {
+            let (name, json) = l.split_once(' ').unwrap_or_else(|| panic!("{RECORDINGS}: a line without `NAME JSON`: {l}"));
+            (name.to_string(), json.to_string())
+        })
+        .collect()
+}
+
+/// The cached runs in `dir/runs`: file name → JSON text.
+fn cached_runs(dir: &Path) -> BTreeMap<String, String> {
+    let Ok(entries) = std::fs::read_dir(dir.join("runs")) else { return BTreeMap::new() };
+    entries
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap()))
+        .collect()
+}
+
+/// A run's numbers as one comparable string (its wall time and cache flag left out; the floats print in
+/// shortest round-trip form, so equal strings are equal bits).
+fn numbers_of(json: &str) -> String {
+    let mut p: SimPoint = serde_json::from_str(json).unwrap_or_else(|e| panic!("a run that does not parse ({e}): {json}"));
+    p.wall_time_s = 0.0;
+    p.from_cache = false;
+    serde_json::to_string(&p).unwrap()
+}
+
+fn remove_dir(dir: &Path) {
+    match std::fs::remove_dir_all(dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => panic!("cannot empty {}: {e}", dir.display()),
+    }
+}
+
+/// The sample re-simulated against the recordings, in `spot` (the beds copied there from the shared cache).
+fn spot_check(scene: &Scene, new_bed: &Scene, spot: &Path) -> Result<String, String> {
+    let recorded = recordings();
+    remove_dir(spot);
+    std::fs::create_dir_all(spot).unwrap();
+    for e in std::fs::read_dir(cache_dir()).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, spot.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let o = JobOptions { cache_dir: Some(spot.to_path_buf()), ..jobs() };
+    let registry = EffectRegistry::default();
+    let mut sample = vec![Job::new(vec![], SPEEDS[0]), Job { replicate: 1, ..Job::new(vec![], SPEEDS[4]) }];
+    for name in registry.names() {
+        let e = registry.get(name).unwrap();
+        if e.kind() == EffectKind::Engine {
+            sample.push(Job::new(vec![EffectSpec { name: name.to_string(), value: e.param().reference }], SPEEDS[4]));
+        }
+    }
+    run_jobs(scene, &sample, &o).map_err(|e| format!("a sample run failed: {e}"))?;
+    run_jobs(new_bed, &[Job::new(vec![], SPEEDS[4])], &o).map_err(|e| format!("a sample run failed: {e}"))?;
+    let fresh = cached_runs(spot);
+    let mut report = Vec::new();
+    for (name, json) in &fresh {
+        match recorded.get(name) {
+            None => return Err(format!("run {name} of the sample is not in {RECORDINGS}; {RERECORD}")),
+            Some(r) if numbers_of(r) != numbers_of(json) => {
+                return Err(format!(
+                    "run {name} differs from its recording — the engine's results changed:\n  recorded {}\n  now      {}\n{RERECORD}",
+                    numbers_of(r),
+                    numbers_of(json)
+                ));
+            }
+            Some(_) => report.push(name.clone()),
+        }
+    }
+    if fresh.len() != sample.len() + 1 {
+        return Err(format!("the sample wrote {} runs, expected {}", fresh.len(), sample.len() + 1));
+    }
+    Ok(format!("{} sample runs equal to their recordings bit for bit: {}", report.len(), report.join(", ")))
+}
+
+static PREPARED: OnceLock<Result<String, String>> = OnceLock::new();
+
+/// Once per test process, with the DEM lock held: the shared cache emptied, both beds deposited afresh,
+/// the sample checked (not when re-recording), and in the default mode the recordings written into the cache.
+fn prepare_cache() -> &'static Result<String, String> {
+    PREPARED.get_or_init(|| {
+        let source = run_source();
+        remove_dir(&cache_dir());
+        let scene = load_scene(&scene_path()).unwrap();
+        // the corrected runs' bed: `discover` runs them with the scene's seed + 1
+        let mut new_bed = scene.clone();
+        new_bed.file.seed += 1;
+        for s in [&scene, &new_bed] {
+            ensure_bed(s, &jobs(), Some(2)).map_err(|e| format!("deposition failed: {e}"))?;
+        }
+        if source == RunSource::Record {
+            return Ok("re-recording: every run simulated".to_string());
+        }
+        let spot = spot_check(&scene, &new_bed, &PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery-spot"))?;
+        if source == RunSource::Recorded {
+            let runs = cache_dir().join("runs");
+            std::fs::create_dir_all(&runs).unwrap();
+            for (name, json) in recordings() {
+                std::fs::write(runs.join(name), json).unwrap();
+            }
+        }
+        Ok(spot)
+    })
+}
+
+/// Call at the start of a DEM test, with the DEM lock held.
+fn use_prepared_cache() {
+    if let Err(e) = prepare_cache() {
+        panic!("{e}");
+    }
+}
+
+/// Call at the end of a DEM test: in the default mode no run beyond the recordings was simulated; when
+/// re-recording, the recordings rewritten from the cache (every run of the tests so far).
+fn finish_with_cache() {
+    match run_source() {
+        RunSource::Recorded => {
+            let recorded = recordings();
+            let extra: Vec<String> = cached_runs(&cache_dir()).into_keys().filter(|n| !recorded.contains_key(n)).collect();
+            assert!(
+                extra.is_empty(),
+                "{} runs simulated that are not recorded ({extra:?}): the workflow asks for runs it did not; {RERECORD}",
+                extra.len()
+            );
+        }
+        RunSource::Fresh => {}
+        RunSource::Record => {
+            // (without wall times, so a re-recording of unchanged results changes no line)
+            let text: String = cached_runs(&cache_dir()).into_iter().map(|(n, j)| format!("{n} {}\n", numbers_of(&j))).collect();
+            std::fs::create_dir_all(Path::new(RECORDINGS).parent().unwrap()).unwrap();
+            std::fs::write(RECORDINGS, text).unwrap();
+        }
+    }
+}
+
+#[test]
+fn recorded_runs_are_what_the_engine_computes() {
+    let _one_at_a_time = DEM.lock().unwrap_or_else(|e| e.into_inner());
+    match prepare_cache() {
+        Ok(s) => println!("{s}"),
+        Err(e) => panic!("{e}"),
+    }
 }
 
 fn jobs() -> JobOptions {
@@ -162,6 +350,7 @@ fn fitted(d: &Discovery, effect: &str) -> f64 {
 #[test]
 fn twin_experiments_on_the_test_scene() {
     let _one_at_a_time = DEM.lock().unwrap_or_else(|e| e.into_inner());
+    use_prepared_cache();
     let mut summary = Vec::new();
     // each effect hidden alone, at a value that makes a clear gap
     for (effect, value) in [
@@ -269,6 +458,7 @@ fn twin_experiments_on_the_test_scene() {
         }
     }
     println!("\nsummary:\n{}", summary.join("\n"));
+    finish_with_cache();
 }
 
 #[test]
@@ -276,6 +466,7 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     // `grist discover` with the scene's own experiment block (a copy of the test scene with Table-IV-like
     // points), no corrected run: checks the CLI wiring and the files, on the shared cache.
     let _one_at_a_time = DEM.lock().unwrap_or_else(|e| e.into_inner());
+    use_prepared_cache();
     let dir = out_dir("cli");
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(scene_path()).unwrap().replace(
@@ -324,4 +515,5 @@ fn cli_discover_on_scene_measurements_writes_its_outputs() {
     assert!(stdout.contains("shaft power (torque transducer) at 1.58 rev/s: measured 8.50 ± 0.30 W"), "{stdout}");
     assert_eq!(d.residuals.conditions.len(), 2);
     assert_eq!(d.audit.weighed_charge.map(|m| m.mass_kg), Some(0.8));
+    finish_with_cache();
 }
