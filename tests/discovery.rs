@@ -11,10 +11,10 @@
 //!    advice to weigh the bed), and capillary_cohesion and drive_losses on power and charge (named, or
 //!    ambiguous with the advice of the measurement that names them above). All experiments share one cache
 //!    of beds and runs, so the baseline and probe runs are simulated once.
-//! 3. The 225 DEM runs of 2 come from their recordings (`tests/reference/discovery/runs.txt`) after a sample
+//! 3. The 220 DEM runs of 2 come from their recordings (`tests/reference/discovery/runs.txt`) after a sample
 //!    of 8 — one of every kind, every engine effect — is simulated afresh and must equal its recording bit for
 //!    bit (`recorded_runs_are_what_the_engine_computes`); the beds are deposited afresh.
-//!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 225 (~20 min on two cores), `=record` rewrites the recordings.
+//!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 220 (~20 min on two cores), `=record` rewrites the recordings.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -100,7 +100,7 @@ fn cache_dir() -> PathBuf {
 
 // ---- Where the DEM runs come from ----------------------------------------------------------------------
 //
-// The twin experiments need 225 mixing runs of the test slice (~20 min on two cores). Every run is
+// The twin experiments need 220 mixing runs of the test slice (~20 min on two cores). Every run is
 // deterministic, so they are recorded (`tests/reference/discovery/runs.txt`, one cached run per line) and by
 // default the experiments read them, after a sample of them — the baseline at the slowest speed, its
 // replicate, a probe of every engine effect, the baseline on the corrected runs' new bed — has been simulated

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::{batch_means, standard_error};
 use crate::contact_laws::LawRegistry;
+use crate::effects::{EffectKind, EffectRegistry, observed_power_w};
 use crate::protocol::run::fnv1a;
 use crate::protocol::{RunError, RunOptions, SpeedResult, bed_key, deposit_and_bond, mix_at};
 use crate::scene::Scene;
@@ -154,9 +155,50 @@ fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunErro
     Ok(p)
 }
 
+/// The simulations behind `jobs`: each job without its observation effects (they act only on the reported
+/// power, computed afterwards from the run's shaft power and torque, so they change nothing a run computes),
+/// each distinct one once in order of first appearance; and for every job the index of its simulation.
+/// Effects the registry does not know are kept (the run then reports them as a scene error).
+pub fn share_simulations(jobs: &[Job]) -> (Vec<Job>, Vec<usize>) {
+    let registry = EffectRegistry::default();
+    let (mut unique, mut index): (Vec<Job>, Vec<usize>) = (Vec::new(), Vec::with_capacity(jobs.len()));
+    for job in jobs {
+        let effects =
+            job.effects.iter().filter(|e| registry.get(&e.name).is_none_or(|x| x.kind() == EffectKind::Engine)).cloned().collect();
+        let engine = Job { effects, ..job.clone() };
+        match unique.iter().position(|u| *u == engine) {
+            Some(k) => index.push(k),
+            None => {
+                index.push(unique.len());
+                unique.push(engine);
+            }
+        }
+    }
+    (unique, index)
+}
+
 /// Run all jobs, `o.parallel` at a time on plain OS threads (each simulation has its own one-thread
-/// pool; a rayon pool around them would busy-wait on the inner pools), results in job order.
+/// pool; a rayon pool around them would busy-wait on the inner pools), results in job order. Jobs that
+/// differ only in observation effects share one simulation ([`share_simulations`]; a job after the first
+/// of its simulation counts as cached), and each gets the power its own observation effects report.
 pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPoint>, RunError> {
+    let (sims, index) = share_simulations(jobs);
+    let points = run_simulations(scene, &sims, o)?;
+    let registry = EffectRegistry::default();
+    let mut seen = vec![false; sims.len()];
+    Ok(jobs
+        .iter()
+        .zip(index)
+        .map(|(job, k)| {
+            let mut p = points[k].clone();
+            p.from_cache |= std::mem::replace(&mut seen[k], true);
+            p.observed_power_w = observed_power_w(&with_effects(scene, &job.effects), &registry, p.power_w, p.torque_nm);
+            p
+        })
+        .collect())
+}
+
+fn run_simulations(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPoint>, RunError> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results: std::sync::Mutex<Vec<Option<Result<SimPoint, RunError>>>> = std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|s| {
@@ -178,7 +220,34 @@ pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPo
 
 #[cfg(test)]
 mod tests {
-    use super::SimPoint;
+    use super::{Job, SimPoint, share_simulations};
+    use crate::scene::schema::EffectSpec;
+
+    #[test]
+    fn jobs_that_differ_only_in_observation_effects_share_a_simulation() {
+        let e = |name: &str, value: f64| EffectSpec { name: name.into(), value };
+        let jobs = [
+            Job::new(vec![], 0.48),
+            Job::new(vec![e("drive_losses", 8.0)], 0.48),
+            Job::new(vec![], 1.58),
+            Job::new(vec![e("density_scale", 2.0)], 0.48),
+            Job::new(vec![e("density_scale", 2.0), e("drive_losses", 15.0)], 0.48),
+            Job { replicate: 1, ..Job::new(vec![e("drive_losses", 8.0)], 0.48) },
+            Job::new(vec![e("no_such_effect", 1.0)], 0.48),
+        ];
+        let (sims, index) = share_simulations(&jobs);
+        assert_eq!(index, vec![0, 0, 1, 2, 2, 3, 4]);
+        assert_eq!(
+            sims,
+            vec![
+                Job::new(vec![], 0.48),
+                Job::new(vec![], 1.58),
+                Job::new(vec![e("density_scale", 2.0)], 0.48),
+                Job { replicate: 1, ..Job::new(vec![], 0.48) },
+                Job::new(vec![e("no_such_effect", 1.0)], 0.48),
+            ]
+        );
+    }
 
     /// A cached run must read back bit for bit, so a workflow from the cache gives the numbers of a fresh
     /// one (serde_json's default float parser can miss by one ulp; grist enables `float_roundtrip`). The
