@@ -11,9 +11,10 @@
 //!    advice to weigh the bed), and capillary_cohesion and drive_losses on power and charge (named, or
 //!    ambiguous with the advice of the measurement that names them above). All experiments share one cache
 //!    of beds and runs, so the baseline and probe runs are simulated once.
-//! 3. The 220 DEM runs of 2 come from their recordings (`tests/reference/discovery/runs.txt`) after a sample
-//!    of 8 — one of every kind, every engine effect — is simulated afresh and must equal its recording bit for
-//!    bit (`recorded_runs_are_what_the_engine_computes`); the beds are deposited afresh.
+//! 3. The DEM runs of 2 (220) come from their recordings (`tests/reference/discovery/runs.txt`) after a
+//!    sample of 8 — the baseline at 0.48 rev/s, its replicate, a probe of every engine effect, the new bed's
+//!    baseline — is simulated afresh and must equal its recordings bit for bit
+//!    (`recorded_runs_are_what_the_engine_computes`); the beds are deposited afresh.
 //!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 220 (~20 min on two cores), `=record` rewrites the recordings.
 
 use std::collections::BTreeMap;
