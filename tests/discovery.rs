@@ -15,7 +15,8 @@
 //!    sample of 8 — the baseline at 0.48 rev/s, its replicate, a probe of every engine effect, the new bed's
 //!    baseline — is simulated afresh and must equal its recordings bit for bit
 //!    (`recorded_runs_are_what_the_engine_computes`); the beds are deposited afresh.
-//!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 220 (~20 min on two cores), `=record` rewrites the recordings.
+//!    `GRIST_DISCOVERY_RUNS=fresh` simulates all 220 (~20–25 min on two cores) and compares each with its
+//!    recording, `=record` rewrites the recordings.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -250,7 +251,8 @@ fn use_prepared_cache() {
 }
 
 /// Call at the end of a DEM test: in the default mode no run beyond the recordings was simulated; when
-/// re-recording, the recordings rewritten from the cache (every run of the tests so far).
+/// simulating afresh, every run equals its recording; when re-recording, the recordings rewritten from the
+/// cache (every run of the tests so far).
 fn finish_with_cache() {
     match run_source() {
         RunSource::Recorded => {
@@ -262,7 +264,20 @@ fn finish_with_cache() {
                 extra.len()
             );
         }
-        RunSource::Fresh => {}
+        RunSource::Fresh => {
+            // the full check of the recordings: every run simulated so far equals its recording
+            let recorded = recordings();
+            let differing: Vec<String> = cached_runs(&cache_dir())
+                .into_iter()
+                .filter(|(n, j)| recorded.get(n).is_none_or(|r| numbers_of(r) != numbers_of(j)))
+                .map(|(n, _)| n)
+                .collect();
+            assert!(
+                differing.is_empty(),
+                "{} runs differ from their recordings or are not recorded ({differing:?}); {RERECORD}",
+                differing.len()
+            );
+        }
         RunSource::Record => {
             // (without wall times, so a re-recording of unchanged results changes no line)
             let text: String = cached_runs(&cache_dir()).into_iter().map(|(n, j)| format!("{n} {}\n", numbers_of(&j))).collect();
