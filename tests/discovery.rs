@@ -171,8 +171,7 @@ fn remove_dir(dir: &Path) {
 }
 
 /// The sample re-simulated against the recordings, in `spot` (the beds copied there from the shared cache).
-fn spot_check(scene: &Scene, new_bed: &Scene, spot: &Path) -> Result<String, String> {
-    let recorded = recordings();
+fn spot_check(scene: &Scene, new_bed: &Scene, spot: &Path, recorded: &BTreeMap<String, String>) -> Result<String, String> {
     remove_dir(spot);
     std::fs::create_dir_all(spot).unwrap();
     for e in std::fs::read_dir(cache_dir()).unwrap() {
@@ -231,11 +230,12 @@ fn prepare_cache() -> &'static Result<String, String> {
         if source == RunSource::Record {
             return Ok("re-recording: every run simulated".to_string());
         }
-        let spot = spot_check(&scene, &new_bed, &PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery-spot"))?;
+        let recorded = recordings();
+        let spot = spot_check(&scene, &new_bed, &PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("discovery-spot"), &recorded)?;
         if source == RunSource::Recorded {
             let runs = cache_dir().join("runs");
             std::fs::create_dir_all(&runs).unwrap();
-            for (name, json) in recordings() {
+            for (name, json) in recorded {
                 std::fs::write(runs.join(name), json).unwrap();
             }
         }
@@ -255,27 +255,19 @@ fn use_prepared_cache() {
 /// cache (every run of the tests so far).
 fn finish_with_cache() {
     match run_source() {
-        RunSource::Recorded => {
+        // every run in the cache equals its recording: in the default mode, nothing was simulated beyond the
+        // recordings copied in; when simulating afresh, the full check of the recordings
+        RunSource::Recorded | RunSource::Fresh => {
             let recorded = recordings();
-            let extra: Vec<String> = cached_runs(&cache_dir()).into_keys().filter(|n| !recorded.contains_key(n)).collect();
-            assert!(
-                extra.is_empty(),
-                "{} runs simulated that are not recorded ({extra:?}): the workflow asks for runs it did not; {RERECORD}",
-                extra.len()
-            );
-        }
-        RunSource::Fresh => {
-            // the full check of the recordings: every run simulated so far equals its recording
-            let recorded = recordings();
-            let differing: Vec<String> = cached_runs(&cache_dir())
+            let unmatched: Vec<String> = cached_runs(&cache_dir())
                 .into_iter()
                 .filter(|(n, j)| recorded.get(n).is_none_or(|r| numbers_of(r) != numbers_of(j)))
                 .map(|(n, _)| n)
                 .collect();
             assert!(
-                differing.is_empty(),
-                "{} runs differ from their recordings or are not recorded ({differing:?}); {RERECORD}",
-                differing.len()
+                unmatched.is_empty(),
+                "{} runs not recorded or differing from their recordings ({unmatched:?}): the workflow asks for runs it did not, or the engine's results changed; {RERECORD}",
+                unmatched.len()
             );
         }
         RunSource::Record => {
