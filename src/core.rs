@@ -69,6 +69,8 @@ impl SimPlugin for CorePlugin {
         w.insert_resource(Health { max_overlap_ratio: c.max_overlap_ratio, ..Default::default() });
         w.insert_resource(AgitatorTorque::default());
         w.insert_resource(PowerLog::default());
+        // Kept if a plugin added before the core already decided it (`OrientationUse`).
+        w.init_resource::<crate::dynamics::integrator::OrientationUse>();
         w.insert_resource(BedDiagnostics::default());
         w.insert_resource(crate::measurement::profile::StepProfile::default());
         crate::measurement::profile::add_markers(&mut sim.schedule);

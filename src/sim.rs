@@ -57,6 +57,14 @@ impl Sim {
         Self { world: World::new(), schedule: new_step_schedule(), write_back: Schedule::default(), pool: None }
     }
 
+    /// Declare that a system reads particle orientations (`Orientation`, `ParticleCache::ori`): the leapfrog
+    /// then turns them every step even under a contact law that reads none
+    /// ([`crate::dynamics::integrator::OrientationUse`]). For plugins; any order with the law's plugin.
+    pub fn require_orientation(&mut self) -> &mut Self {
+        self.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).require();
+        self
+    }
+
     /// Add a plugin.
     pub fn add_plugin(&mut self, plugin: &dyn SimPlugin) -> &mut Self {
         tracing::debug!(plugin = plugin.name(), "adding plugin");

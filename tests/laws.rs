@@ -97,8 +97,9 @@ fn linear_dashpot_head_on_collision_has_the_analytic_restitution() {
     }
 }
 
-/// `coh_frict`'s history layout without the reference orientation (`CohFrictNoMoments`) gives the same bits
-/// as the full layout on materials without `moment_law`: a bonded 3×3×2 block, thrown apart hard enough to
+/// `coh_frict`'s history layout without the reference orientation (`CohFrictNoMoments`) gives the same
+/// positions, velocities and spins, bit for bit, as the full layout on materials without `moment_law` (and
+/// leaves orientations unturned, as it reads none): a bonded 3×3×2 block, thrown apart hard enough to
 /// break bonds, make and end contacts, 3000 steps. The registry gives that layout exactly when no material
 /// has `moment_law`.
 #[test]
@@ -135,8 +136,12 @@ fn coh_frict_without_moments_keeps_the_bits_and_the_registry_picks_it_only_witho
     let (full, lean) = (run::<CohFrict>(), run::<CohFrictNoMoments>());
     let moved = full.iter().map(|s| (s[3] * s[3] + s[4] * s[4] + s[5] * s[5]).sqrt()).fold(0.0, f64::max);
     assert!(moved > 0.1, "the block must still be moving (max speed {moved} m/s)");
-    let bits = |v: &Vec<[f64; 13]>| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
+    // Positions, velocities and spins: the same bits. The lean layout reads no orientation, so the leapfrog
+    // leaves its particles' at the spawned identity (`OrientationUse`); the full layout's have turned.
+    let bits = |v: &Vec<[f64; 13]>| v.iter().flat_map(|s| &s[..9]).map(|x| x.to_bits()).collect::<Vec<u64>>();
     assert_eq!(bits(&full), bits(&lean), "the two layouts must give the same state, bit for bit");
+    assert!(lean.iter().all(|s| s[9..] == [0.0, 0.0, 0.0, 1.0]), "the lean layout's orientations stay as spawned");
+    assert!(full.iter().any(|s| s[12] < 0.999), "the full layout's particles have turned");
 
     let factory = LawRegistry::default().get("coh_frict").expect("coh_frict is registered");
     let no_params = ron::Value::Map(ron::Map::new());

@@ -175,6 +175,8 @@ impl<R: BondOrientation> ContactLaw for CohFrictLaw<R> {
     const NAME: &'static str = "coh_frict";
     type Params = CohFrictParams;
     type History = CohFrictHistoryOf<R>;
+    /// Only the moment law reads orientations, and only the layout that keeps them can run it.
+    const READS_ORIENTATION: bool = R::MOMENTS;
 
     fn params_from_scene(value: &ron::Value, _materials: &Materials) -> Result<Self::Params, String> {
         value.clone().into_rust::<CohFrictParams>().map_err(|e| format!("coh_frict parameters: {e}"))

@@ -46,6 +46,7 @@ impl ContactLaw for LinearDashpot {
     const NAME: &'static str = "linear_dashpot";
     type Params = LinearDashpotParams;
     type History = LinearDashpotHistory;
+    const READS_ORIENTATION: bool = false;
 
     fn params_from_scene(value: &ron::Value, _materials: &Materials) -> Result<Self::Params, String> {
         let p: LinearDashpotParams = value.clone().into_rust().map_err(|e| format!("linear_dashpot parameters: {e}"))?;

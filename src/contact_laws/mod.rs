@@ -96,6 +96,11 @@ pub trait ContactLaw: Send + Sync + 'static {
         false
     }
 
+    /// Whether `init`, `bond` or `compute` read `PairInfo::ori1`/`ori2`. A law that does not turns off the
+    /// leapfrog's orientation update ([`crate::dynamics::integrator::OrientationUse`]): nothing else of the
+    /// core reads orientations. Default true (Yade turns every body).
+    const READS_ORIENTATION: bool = true;
+
     /// Force and moment of this step; may update the history or end the contact.
     fn compute(params: &Self::Params, pair: &PairInfo, geom: &ContactGeom, h: &mut Self::History, dt_s: f64) -> LawOutcome;
 }
@@ -153,6 +158,9 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
     fn build(&self, sim: &mut Sim) {
         sim.world.insert_resource(LawParams::<L>(self.params.clone()));
         sim.world.insert_resource(ContactHistory::<L>::default());
+        if !L::READS_ORIENTATION {
+            sim.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).unread_by_law();
+        }
         sim.world.insert_resource(ActiveLaw {
             name: L::NAME,
             save_history: save_history::<L>,

@@ -6,7 +6,8 @@
 //! - F = Σ contact forces, T = Σ (c − x) × f + moments;
 //! - dynamic particles: a = F/m + g, α = T/I; with Cundall damping λ each component is scaled by
 //!   1 − λ·sign(a_i·(v_i + a_i·dt/2)); v += a·dt, ω += α·dt;
-//! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation);
+//! - all particles: x += v·dt; q ← Quat(|ω|dt, ω/|ω|)·q, normalised (exact spherical rotation), unless no
+//!   system of the scene reads orientations ([`OrientationUse`]);
 //! - and, while the new positions are at hand, each block's displacements since the last Verlet build (the
 //!   two largest |x − x_build|² and the fast grains, [`MovedSinceBuild`]), for the next step's rebuild check.
 
@@ -59,6 +60,42 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
     DQuat::from_xyzw(a.x, a.y, a.z, c)
 }
 
+/// Whether the leapfrog turns the particles' orientations q.
+///
+/// Yade turns every body every step. In grist only the moment law reads an orientation (`coh_frict` with
+/// `moment_law` on a material), so a scene whose contact law declares it reads none
+/// ([`crate::contact_laws::ContactLaw::READS_ORIENTATION`]) leaves every q at its spawned value: positions,
+/// velocities and forces are the same bits, without the quaternion work (~60 µs of a ~720 µs drum step on
+/// 1 thread). A plugin that reads orientations calls [`crate::Sim::require_orientation`], which no law undoes,
+/// whatever the order the plugins were added in.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OrientationUse {
+    /// The leapfrog turns q this step.
+    pub integrate: bool,
+    /// A plugin reads orientations: `integrate` stays on.
+    pub required: bool,
+}
+
+impl Default for OrientationUse {
+    /// Yade's behaviour: every particle is turned.
+    fn default() -> Self {
+        Self { integrate: true, required: false }
+    }
+}
+
+impl OrientationUse {
+    /// The contact law reads no orientation: stop turning q, unless a plugin requires it.
+    pub fn unread_by_law(&mut self) {
+        self.integrate = self.required;
+    }
+
+    /// A plugin reads orientations: turn q every step, whatever the law says.
+    pub fn require(&mut self) {
+        self.required = true;
+        self.integrate = true;
+    }
+}
+
 /// Particles per parallel task of the leapfrog (each task also summarises its displacements for the
 /// rebuild check, [`MovedBlock`]).
 const BLOCK: usize = MOVED_BLOCK;
@@ -92,10 +129,11 @@ fn damp(acc: f64, vel: f64, dt: f64, lambda: f64) -> f64 {
 /// independent particles' long dependency chains (division, rotation series, quaternion product, square root
 /// of the norm) interleave and vectorise instead of running one after another. Every lane performs exactly
 /// the operations of the one-particle formulas (`cundall_damp`, `step_rotation`, glam's quaternion product
-/// and `normalize`), so the results are bit for bit those of a particle-by-particle loop. Returns the first
-/// lane whose new state is not finite.
+/// and `normalize`), so the results are bit for bit those of a particle-by-particle loop. With `TURN` false
+/// the orientations are left as they are ([`OrientationUse`]); x, v and ω are the same bits either way.
+/// Returns the first lane whose new state is not finite.
 #[inline(always)]
-fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<usize> {
+fn advance_lanes<const TURN: bool>(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<usize> {
     const L: usize = LANES;
     let n = s.x.len();
     // Load, padding unused lanes with a benign resting particle (never written back).
@@ -141,6 +179,33 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
     }
     // Orientation: q ← normalize(step_rotation(ω) · q) where |ω| > 0.
     let mut w2 = [0.0; L];
+    let mut qn = [[0.0; L]; 4];
+    if TURN {
+        turn_lanes(&w, &q, dt, n, &mut w2, &mut qn);
+    }
+    // Store; positions x += v·dt.
+    let mut bad = None;
+    for l in 0..n {
+        let vl = DVec3::new(v[0][l], v[1][l], v[2][l]);
+        let wl = DVec3::new(w[0][l], w[1][l], w[2][l]);
+        s.x[l] += vl * dt;
+        s.v[l] = vl;
+        s.w[l] = wl;
+        if TURN && w2[l] > 0.0 {
+            s.q[l] = DQuat::from_xyzw(qn[0][l], qn[1][l], qn[2][l], qn[3][l]);
+        }
+        if bad.is_none() && !(s.x[l].is_finite() && vl.is_finite() && wl.is_finite()) {
+            bad = Some(l);
+        }
+    }
+    bad
+}
+
+/// The orientation part of [`advance_lanes`] for its first `n` lanes: w2 = |ω|² and the turned, normalised
+/// quaternions qn.
+#[inline(always)]
+fn turn_lanes(w: &[[f64; LANES]; 3], q: &[[f64; LANES]; 4], dt: f64, n: usize, w2: &mut [f64; LANES], qn: &mut [[f64; LANES]; 4]) {
+    const L: usize = LANES;
     let mut h2 = [0.0; L];
     let mut sin_over_w = [0.0; L];
     let mut cos_h = [0.0; L];
@@ -156,7 +221,6 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
             (sin_over_w[l], cos_h[l]) = rotation_exact(w2[l], dt);
         }
     }
-    let mut qn = [[0.0; L]; 4];
     for l in 0..L {
         let (x0, y0, z0, w0) = (w[0][l] * sin_over_w[l], w[1][l] * sin_over_w[l], w[2][l] * sin_over_w[l], cos_h[l]);
         let (x1, y1, z1, w1) = (q[0][l], q[1][l], q[2][l], q[3][l]);
@@ -171,22 +235,6 @@ fn advance_lanes(s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<u
             qn[d][l] = p[d] * recip;
         }
     }
-    // Store; positions x += v·dt.
-    let mut bad = None;
-    for l in 0..n {
-        let vl = DVec3::new(v[0][l], v[1][l], v[2][l]);
-        let wl = DVec3::new(w[0][l], w[1][l], w[2][l]);
-        s.x[l] += vl * dt;
-        s.v[l] = vl;
-        s.w[l] = wl;
-        if w2[l] > 0.0 {
-            s.q[l] = DQuat::from_xyzw(qn[0][l], qn[1][l], qn[2][l], qn[3][l]);
-        }
-        if bad.is_none() && !(s.x[l].is_finite() && vl.is_finite() && wl.is_finite()) {
-            bad = Some(l);
-        }
-    }
-    bad
 }
 
 /// Below this h² = (|ω|dt/2)² the rotation's half-angle sine and cosine come from their series.
@@ -225,8 +273,10 @@ pub fn integrate_leapfrog(
     mut moved: ResMut<MovedSinceBuild>,
     ticks: SystemChangeTick,
     mut health: ResMut<Health>,
+    orientation: Res<OrientationUse>,
 ) {
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
+    let turn = orientation.integrate;
     let c = &mut *cache;
     let wc = &*wc;
     // 1. Reduction: positions are read for lever arms, so every particle is summed before any moves.
@@ -289,7 +339,12 @@ pub fn integrate_leapfrog(
                 let e = (l + LANES).min(x.len());
                 let state = State { x: &mut x[l..e], v: &mut v[l..e], w: &mut w[l..e], q: &mut q[l..e] };
                 let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &i[l..e], kinematic: &k[l..e] };
-                if let (None, Some(p)) = (bad, advance_lanes(state, load, dt, g, lambda)) {
+                let lane = if turn {
+                    advance_lanes::<true>(state, load, dt, g, lambda)
+                } else {
+                    advance_lanes::<false>(state, load, dt, g, lambda)
+                };
+                if let (None, Some(p)) = (bad, lane) {
                     bad = Some(b * BLOCK + l + p);
                 }
             }
@@ -366,16 +421,61 @@ mod tests {
                 let e = (l + LANES).min(n);
                 let state = State { x: &mut x2[l..e], v: &mut v2[l..e], w: &mut w2[l..e], q: &mut q2[l..e] };
                 let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
-                assert_eq!(advance_lanes(state, load, dt, g, lambda), None);
+                assert_eq!(advance_lanes::<true>(state, load, dt, g, lambda), None);
             }
-            assert_eq!((x1, v1, w1, q1.clone()), (x2, v2, w2, q2), "lambda {lambda}");
+            assert_eq!((&x1, &v1, &w1, &q1), (&x2, &v2, &w2, &q2), "lambda {lambda}");
             assert_eq!(q1[2], q[2], "a particle without spin keeps its orientation");
+            // Without turning (`OrientationUse`): the same x, v, ω bits, every q as it was.
+            let (mut x3, mut v3, mut w3, mut q3) = (x.clone(), v.clone(), w.clone(), q.clone());
+            for l in (0..n).step_by(LANES) {
+                let e = (l + LANES).min(n);
+                let state = State { x: &mut x3[l..e], v: &mut v3[l..e], w: &mut w3[l..e], q: &mut q3[l..e] };
+                let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
+                assert_eq!(advance_lanes::<false>(state, load, dt, g, lambda), None);
+            }
+            assert_eq!((&x1, &v1, &w1, &q), (&x3, &v3, &w3, &q3), "lambda {lambda}, orientations not turned");
         }
         // A non-finite state is reported with its lane.
         x[6].x = f64::NAN;
         let state = State { x: &mut x[4..8], v: &mut v[4..8], w: &mut w[4..8], q: &mut q[4..8] };
         let load = Load { f: &f[4..8], t: &t[4..8], m: &m[4..8], inertia: &inertia[4..8], kinematic: &kin[4..8] };
-        assert_eq!(advance_lanes(state, load, dt, g, 0.0), Some(2));
+        assert_eq!(advance_lanes::<true>(state, load, dt, g, 0.0), Some(2));
+        let state = State { x: &mut x[4..8], v: &mut v[4..8], w: &mut w[4..8], q: &mut q[4..8] };
+        let load = Load { f: &f[4..8], t: &t[4..8], m: &m[4..8], inertia: &inertia[4..8], kinematic: &kin[4..8] };
+        assert_eq!(advance_lanes::<false>(state, load, dt, g, 0.0), Some(2));
+    }
+
+    /// The law can stop the orientation update only while no plugin requires it, whatever the order in which
+    /// the two were added; the core keeps what was decided before it.
+    #[test]
+    fn orientation_use_follows_the_law_unless_a_plugin_requires_it() {
+        use crate::contact_laws::ContactLawPlugin;
+        use crate::contact_laws::coh_frict::{CohFrict, CohFrictNoMoments, CohFrictParams};
+        let integrates = |sim: &crate::Sim| sim.world.resource::<OrientationUse>().integrate;
+        let lean = ContactLawPlugin::<CohFrictNoMoments>::new(CohFrictParams::default());
+        let full = ContactLawPlugin::<CohFrict>::new(CohFrictParams::default());
+        let mut sim = crate::Sim::new();
+        sim.add_plugin(&lean);
+        assert!(!integrates(&sim), "a law that reads no orientation stops the update");
+        let config = crate::core::CoreConfig {
+            dt_s: 1e-5,
+            gravity_m_s2: DVec3::ZERO,
+            skin_factor: 0.5,
+            max_overlap_ratio: 0.1,
+            materials: vec![crate::materials::Material::frictional("grain", 2092.0, 20e6, 0.3, 40.3)],
+        };
+        sim.add_plugin(&crate::core::CorePlugin(config.clone()));
+        assert!(!integrates(&sim), "the core, added after the law, keeps the law's choice");
+        sim.require_orientation();
+        assert!(integrates(&sim), "a plugin that reads orientations turns it back on");
+        let mut sim = crate::Sim::new();
+        sim.require_orientation();
+        sim.add_plugin(&lean);
+        assert!(integrates(&sim), "and a law added after it cannot turn it off");
+        let mut sim = crate::Sim::with_core(config);
+        assert!(integrates(&sim), "Yade's default: every particle turned");
+        sim.add_plugin(&full);
+        assert!(integrates(&sim), "the moment law's layout reads orientations");
     }
 
     #[test]
