@@ -11,6 +11,7 @@ use grist::contact_laws::coh_frict::{CohFrict, CohFrictParams};
 use grist::contact_laws::{ContactLawPlugin, apply_contact_law};
 use grist::core::{CoreConfig, ParticleInit};
 use grist::dynamics::Phase;
+use grist::dynamics::integrator::OrientationUse;
 use grist::geometry::{Shape, WallKind};
 use grist::materials::Material;
 use grist::particles::ParticleCache;
@@ -87,6 +88,12 @@ fn kernels(c: &mut Criterion) {
             // Integrating at rest (the bed is settled) keeps the state bounded over many iterations.
             b.iter(|| sim.world.run_system_once(grist::dynamics::integrator::integrate_leapfrog).unwrap())
         });
+        // The same without turning orientations, as under a law that reads none (`OrientationUse`).
+        sim.world.resource_mut::<OrientationUse>().integrate = false;
+        g.bench_function(BenchmarkId::new("integrator_unturned", n), |b| {
+            b.iter(|| sim.world.run_system_once(grist::dynamics::integrator::integrate_leapfrog).unwrap())
+        });
+        sim.world.resource_mut::<OrientationUse>().integrate = true;
         let mut sim = settled_box(n);
         sim.set_threads(Some(1)).unwrap();
         g.bench_function(BenchmarkId::new("full_step", n), |b| b.iter(|| sim.step().unwrap()));
