@@ -201,6 +201,12 @@ fn advance_lanes<const TURN: bool>(s: State, ld: Load, dt: f64, g: DVec3, lambda
     bad
 }
 
+/// [`advance_lanes`], turning the orientations or not as `turn` says (each form compiled on its own).
+#[inline(always)]
+fn advance_lanes_turning(turn: bool, s: State, ld: Load, dt: f64, g: DVec3, lambda: f64) -> Option<usize> {
+    if turn { advance_lanes::<true>(s, ld, dt, g, lambda) } else { advance_lanes::<false>(s, ld, dt, g, lambda) }
+}
+
 /// The orientation part of [`advance_lanes`] for its first `n` lanes: w2 = |ω|² and the turned, normalised
 /// quaternions qn.
 #[inline(always)]
@@ -339,12 +345,7 @@ pub fn integrate_leapfrog(
                 let e = (l + LANES).min(x.len());
                 let state = State { x: &mut x[l..e], v: &mut v[l..e], w: &mut w[l..e], q: &mut q[l..e] };
                 let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &i[l..e], kinematic: &k[l..e] };
-                let lane = if turn {
-                    advance_lanes::<true>(state, load, dt, g, lambda)
-                } else {
-                    advance_lanes::<false>(state, load, dt, g, lambda)
-                };
-                if let (None, Some(p)) = (bad, lane) {
+                if let (None, Some(p)) = (bad, advance_lanes_turning(turn, state, load, dt, g, lambda)) {
                     bad = Some(b * BLOCK + l + p);
                 }
             }
@@ -416,24 +417,21 @@ mod tests {
             for k in 0..n {
                 advance_one(&mut x1[k], &mut v1[k], &mut w1[k], &mut q1[k], (f[k], t[k], m[k], inertia[k], kin[k]), dt, g, lambda);
             }
-            let (mut x2, mut v2, mut w2, mut q2) = (x.clone(), v.clone(), w.clone(), q.clone());
-            for l in (0..n).step_by(LANES) {
-                let e = (l + LANES).min(n);
-                let state = State { x: &mut x2[l..e], v: &mut v2[l..e], w: &mut w2[l..e], q: &mut q2[l..e] };
-                let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
-                assert_eq!(advance_lanes::<true>(state, load, dt, g, lambda), None);
-            }
-            assert_eq!((&x1, &v1, &w1, &q1), (&x2, &v2, &w2, &q2), "lambda {lambda}");
+            // The lanes over every particle, turning the orientations or not (`OrientationUse`).
+            let run_lanes = |turn: bool| {
+                let (mut x2, mut v2, mut w2, mut q2) = (x.clone(), v.clone(), w.clone(), q.clone());
+                for l in (0..n).step_by(LANES) {
+                    let e = (l + LANES).min(n);
+                    let state = State { x: &mut x2[l..e], v: &mut v2[l..e], w: &mut w2[l..e], q: &mut q2[l..e] };
+                    let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
+                    assert_eq!(advance_lanes_turning(turn, state, load, dt, g, lambda), None);
+                }
+                (x2, v2, w2, q2)
+            };
+            assert_eq!((x1.clone(), v1.clone(), w1.clone(), q1.clone()), run_lanes(true), "lambda {lambda}");
             assert_eq!(q1[2], q[2], "a particle without spin keeps its orientation");
-            // Without turning (`OrientationUse`): the same x, v, ω bits, every q as it was.
-            let (mut x3, mut v3, mut w3, mut q3) = (x.clone(), v.clone(), w.clone(), q.clone());
-            for l in (0..n).step_by(LANES) {
-                let e = (l + LANES).min(n);
-                let state = State { x: &mut x3[l..e], v: &mut v3[l..e], w: &mut w3[l..e], q: &mut q3[l..e] };
-                let load = Load { f: &f[l..e], t: &t[l..e], m: &m[l..e], inertia: &inertia[l..e], kinematic: &kin[l..e] };
-                assert_eq!(advance_lanes::<false>(state, load, dt, g, lambda), None);
-            }
-            assert_eq!((&x1, &v1, &w1, &q), (&x3, &v3, &w3, &q3), "lambda {lambda}, orientations not turned");
+            // Without turning: the same x, v, ω bits, every q as it was.
+            assert_eq!((x1, v1, w1, q.clone()), run_lanes(false), "lambda {lambda}, orientations not turned");
         }
         // A non-finite state is reported with its lane.
         x[6].x = f64::NAN;
