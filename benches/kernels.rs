@@ -89,11 +89,11 @@ fn kernels(c: &mut Criterion) {
             b.iter(|| sim.world.run_system_once(grist::dynamics::integrator::integrate_leapfrog).unwrap())
         });
         // The same without turning orientations, as under a law that reads none (`OrientationUse`).
-        sim.world.resource_mut::<OrientationUse>().integrate = false;
+        sim.world.resource_mut::<OrientationUse>().read_by_law = false;
         g.bench_function(BenchmarkId::new("integrator_unturned", n), |b| {
             b.iter(|| sim.world.run_system_once(grist::dynamics::integrator::integrate_leapfrog).unwrap())
         });
-        sim.world.resource_mut::<OrientationUse>().integrate = true;
+        sim.world.resource_mut::<OrientationUse>().read_by_law = true;
         let mut sim = settled_box(n);
         sim.set_threads(Some(1)).unwrap();
         g.bench_function(BenchmarkId::new("full_step", n), |b| b.iter(|| sim.step().unwrap()));

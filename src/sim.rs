@@ -61,7 +61,7 @@ impl Sim {
     /// then turns them every step even under a contact law that reads none
     /// ([`crate::dynamics::integrator::OrientationUse`]). For plugins; any order with the law's plugin.
     pub fn require_orientation(&mut self) -> &mut Self {
-        self.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).require();
+        self.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).required = true;
         self
     }
 

@@ -159,7 +159,7 @@ impl<L: ContactLaw> SimPlugin for ContactLawPlugin<L> {
         sim.world.insert_resource(LawParams::<L>(self.params.clone()));
         sim.world.insert_resource(ContactHistory::<L>::default());
         if !L::READS_ORIENTATION {
-            sim.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).unread_by_law();
+            sim.world.get_resource_or_insert_with(crate::dynamics::integrator::OrientationUse::default).read_by_law = false;
         }
         sim.world.insert_resource(ActiveLaw {
             name: L::NAME,

@@ -70,29 +70,23 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
 /// whatever the order the plugins were added in.
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct OrientationUse {
-    /// The leapfrog turns q this step.
-    pub integrate: bool,
-    /// A plugin reads orientations: `integrate` stays on.
+    /// The contact law reads orientations (its `READS_ORIENTATION`; cleared by its plugin).
+    pub read_by_law: bool,
+    /// A plugin reads orientations ([`crate::Sim::require_orientation`]).
     pub required: bool,
 }
 
 impl Default for OrientationUse {
     /// Yade's behaviour: every particle is turned.
     fn default() -> Self {
-        Self { integrate: true, required: false }
+        Self { read_by_law: true, required: false }
     }
 }
 
 impl OrientationUse {
-    /// The contact law reads no orientation: stop turning q, unless a plugin requires it.
-    pub fn unread_by_law(&mut self) {
-        self.integrate = self.required;
-    }
-
-    /// A plugin reads orientations: turn q every step, whatever the law says.
-    pub fn require(&mut self) {
-        self.required = true;
-        self.integrate = true;
+    /// Whether the leapfrog turns q: when the law or a plugin reads it.
+    pub fn integrate(&self) -> bool {
+        self.read_by_law || self.required
     }
 }
 
@@ -282,7 +276,7 @@ pub fn integrate_leapfrog(
     orientation: Res<OrientationUse>,
 ) {
     let (dt, g, lambda) = (ctl.dt_s, ctl.gravity_m_s2, ctl.damping);
-    let turn = orientation.integrate;
+    let turn = orientation.integrate();
     let c = &mut *cache;
     let wc = &*wc;
     // 1. Reduction: positions are read for lever arms, so every particle is summed before any moves.
@@ -449,7 +443,7 @@ mod tests {
     fn orientation_use_follows_the_law_unless_a_plugin_requires_it() {
         use crate::contact_laws::ContactLawPlugin;
         use crate::contact_laws::coh_frict::{CohFrict, CohFrictNoMoments, CohFrictParams};
-        let integrates = |sim: &crate::Sim| sim.world.resource::<OrientationUse>().integrate;
+        let integrates = |sim: &crate::Sim| sim.world.resource::<OrientationUse>().integrate();
         let lean = ContactLawPlugin::<CohFrictNoMoments>::new(CohFrictParams::default());
         let full = ContactLawPlugin::<CohFrict>::new(CohFrictParams::default());
         let mut sim = crate::Sim::new();
