@@ -30,7 +30,7 @@ use self::fit::{
 use self::measured::{Condition, ConditionPoint, ExtraMeasurements, MeasuredMass, MeasuredPoint, Measurements};
 use self::runs::{Job, JobOptions, SimPoint, ensure_bed, run_jobs, with_effects};
 use self::stats::{chi2_p_value, mean_abs, round_sig, weighted_lsq};
-use crate::effects::{EffectKind, EffectRegistry};
+use crate::effects::EffectRegistry;
 use crate::protocol::RunError;
 use crate::protocol::report::write_atomic;
 use crate::scene::Scene;
@@ -917,8 +917,8 @@ pub fn twin(scene: &Scene, o: &TwinOptions) -> Result<Measurements, RunError> {
         return Err(RunError::Other(format!("--noise: must be >= 0, got {}", o.noise_rel)));
     }
     let (_, bed) = ensure_bed(scene, &o.jobs, o.threads)?;
-    let engine: Vec<EffectSpec> =
-        o.hide.iter().filter(|e| library.get(&e.name).map(|x| x.kind()) == Some(EffectKind::Engine)).cloned().collect();
+    // (every name is known: `probe.validate` above)
+    let engine: Vec<EffectSpec> = o.hide.iter().filter(|e| !library.is_observation(&e.name)).cloned().collect();
     let jobs: Vec<Job> = o.speeds.iter().map(|&s| Job::new(engine.clone(), s)).collect();
     // the dried bed: the hidden engine effects without those that vanish when dry
     let dry_engine: Vec<EffectSpec> =

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::{batch_means, standard_error};
 use crate::contact_laws::LawRegistry;
-use crate::effects::{EffectKind, EffectRegistry, observed_power_w};
+use crate::effects::{EffectRegistry, observed_power_w};
 use crate::protocol::run::fnv1a;
 use crate::protocol::{RunError, RunOptions, SpeedResult, bed_key, deposit_and_bond, mix_at};
 use crate::scene::Scene;
@@ -159,12 +159,10 @@ fn run_job(scene: &Scene, job: &Job, o: &JobOptions) -> Result<SimPoint, RunErro
 /// power, computed afterwards from the run's shaft power and torque, so they change nothing a run computes),
 /// each distinct one once in order of first appearance; and for every job the index of its simulation.
 /// Effects the registry does not know are kept (the run then reports them as a scene error).
-pub fn share_simulations(jobs: &[Job]) -> (Vec<Job>, Vec<usize>) {
-    let registry = EffectRegistry::default();
+pub fn share_simulations(jobs: &[Job], registry: &EffectRegistry) -> (Vec<Job>, Vec<usize>) {
     let (mut unique, mut index): (Vec<Job>, Vec<usize>) = (Vec::new(), Vec::with_capacity(jobs.len()));
     for job in jobs {
-        let effects =
-            job.effects.iter().filter(|e| registry.get(&e.name).is_none_or(|x| x.kind() == EffectKind::Engine)).cloned().collect();
+        let effects = job.effects.iter().filter(|e| !registry.is_observation(&e.name)).cloned().collect();
         let engine = Job { effects, ..job.clone() };
         match unique.iter().position(|u| *u == engine) {
             Some(k) => index.push(k),
@@ -182,9 +180,9 @@ pub fn share_simulations(jobs: &[Job]) -> (Vec<Job>, Vec<usize>) {
 /// differ only in observation effects share one simulation ([`share_simulations`]; a job after the first
 /// of its simulation counts as cached), and each gets the power its own observation effects report.
 pub fn run_jobs(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<SimPoint>, RunError> {
-    let (sims, index) = share_simulations(jobs);
-    let points = run_simulations(scene, &sims, o)?;
     let registry = EffectRegistry::default();
+    let (sims, index) = share_simulations(jobs, &registry);
+    let points = run_simulations(scene, &sims, o)?;
     let mut seen = vec![false; sims.len()];
     Ok(jobs
         .iter()
@@ -221,6 +219,7 @@ fn run_simulations(scene: &Scene, jobs: &[Job], o: &JobOptions) -> Result<Vec<Si
 #[cfg(test)]
 mod tests {
     use super::{Job, SimPoint, share_simulations};
+    use crate::effects::EffectRegistry;
     use crate::scene::schema::EffectSpec;
 
     #[test]
@@ -235,7 +234,7 @@ mod tests {
             Job { replicate: 1, ..Job::new(vec![e("drive_losses", 8.0)], 0.48) },
             Job::new(vec![e("no_such_effect", 1.0)], 0.48),
         ];
-        let (sims, index) = share_simulations(&jobs);
+        let (sims, index) = share_simulations(&jobs, &EffectRegistry::default());
         assert_eq!(index, vec![0, 0, 1, 2, 2, 3, 4]);
         assert_eq!(
             sims,

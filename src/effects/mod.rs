@@ -131,6 +131,12 @@ impl EffectRegistry {
         self.list.iter().find(|e| e.name() == name).map(|e| e.as_ref())
     }
 
+    /// A known effect that acts only on the instrument's reading ([`EffectKind::Observation`]): it changes
+    /// nothing a simulation computes.
+    pub fn is_observation(&self, name: &str) -> bool {
+        self.get(name).is_some_and(|e| e.kind() == EffectKind::Observation)
+    }
+
     pub fn names(&self) -> Vec<&'static str> {
         self.list.iter().map(|e| e.name()).collect()
     }
