@@ -177,18 +177,21 @@ fn advance_lanes<const TURN: bool>(s: State, ld: Load, dt: f64, g: DVec3, lambda
     if TURN {
         turn_lanes(&w, &q, dt, n, &mut w2, &mut qn);
     }
-    // Store; positions x += v·dt.
+    // Store; positions x += v·dt. The finiteness test reads the new position from its register: read back
+    // from memory, the 16-byte load straddled the two stores that wrote it (8 and 16 bytes), which the CPU
+    // cannot forward, and the leapfrog stalled on it once a particle (~15 % of its time on the AMD EPYC host).
     let mut bad = None;
     for l in 0..n {
         let vl = DVec3::new(v[0][l], v[1][l], v[2][l]);
         let wl = DVec3::new(w[0][l], w[1][l], w[2][l]);
-        s.x[l] += vl * dt;
+        let xl = s.x[l] + vl * dt;
+        s.x[l] = xl;
         s.v[l] = vl;
         s.w[l] = wl;
         if TURN && w2[l] > 0.0 {
             s.q[l] = DQuat::from_xyzw(qn[0][l], qn[1][l], qn[2][l], qn[3][l]);
         }
-        if bad.is_none() && !(s.x[l].is_finite() && vl.is_finite() && wl.is_finite()) {
+        if bad.is_none() && !(xl.is_finite() && vl.is_finite() && wl.is_finite()) {
             bad = Some(l);
         }
     }
