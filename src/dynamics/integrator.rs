@@ -179,7 +179,8 @@ fn advance_lanes<const TURN: bool>(s: State, ld: Load, dt: f64, g: DVec3, lambda
     }
     // Store; positions x += v·dt. The finiteness test reads the new position from its register: read back
     // from memory, the 16-byte load straddled the two stores that wrote it (8 and 16 bytes), which the CPU
-    // cannot forward, and the leapfrog stalled on it once a particle (~15 % of its time on the AMD EPYC host).
+    // cannot forward, and the leapfrog stalled on it once a particle (Integrate −5 µs a drum step on 1 thread
+    // on the AMD EPYC host without the stall: BENCHMARKS.md, 2026-12-24).
     let mut bad = None;
     for l in 0..n {
         let vl = DVec3::new(v[0][l], v[1][l], v[2][l]);
