@@ -33,7 +33,9 @@ fn return_large_blocks_to_the_os() {
 
 /// The build targets x86-64-v3 (`.cargo/config.toml`): on a CPU without its instructions the program would
 /// die of an illegal instruction somewhere in a run. Checked first, out of line, with integer code and plain
-/// system calls only (a formatted message could itself use the instructions it reports missing).
+/// system calls only (a formatted message could itself use the instructions it reports missing). Not with
+/// `is_x86_feature_detected!`: it answers `true` at compile time for every feature the build enables, which
+/// made the whole check vanish from the binary (tried; the disassembly of `main` had no `cpuid`).
 #[inline(never)]
 fn stop_unless_the_cpu_runs_this_build() {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]

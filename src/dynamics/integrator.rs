@@ -66,8 +66,8 @@ pub fn step_rotation(w: DVec3, w2: f64, dt: f64) -> DQuat {
 /// `moment_law` on a material), so a scene whose contact law declares it reads none
 /// ([`crate::contact_laws::ContactLaw::READS_ORIENTATION`]) leaves every q at its spawned value: positions,
 /// velocities and forces are the same bits, without the quaternion work (~60 µs of a ~720 µs drum step on
-/// 1 thread, more in a slow stretch of the host: BENCHMARKS.md). A plugin that reads orientations calls [`crate::Sim::require_orientation`], which no law undoes,
-/// whatever the order the plugins were added in.
+/// 1 thread, more in a slow stretch of the host: BENCHMARKS.md). A plugin that reads orientations calls
+/// [`crate::Sim::require_orientation`], which no law undoes, whatever the order the plugins were added in.
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct OrientationUse {
     /// The contact law reads orientations (its `READS_ORIENTATION`; cleared by its plugin).
