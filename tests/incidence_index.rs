@@ -25,7 +25,7 @@ fn the_index_kept_across_rebuilds_is_a_fresh_builds() {
     }
     sim.prepare().unwrap();
     let (mut compared, mut appended) = (0, 0);
-    for _ in 0..400 {
+    for _ in 0..800 {
         sim.step().unwrap();
         let pc = sim.world.resource::<PairContacts>();
         let mut fresh = PairIncidence::default();

@@ -2,7 +2,7 @@
 //! grains) from the integrator (`MovedSinceBuild`) instead of scanning the positions: they must be exactly
 //! the scan's, and a position
 //! written by anything else between steps — a component, or the particle arrays themselves — must make the
-//! check scan again, so a particle moved by hand still rebuilds the list.
+//! check scan again, so a particle moved by hand onto a grain it does not list still rebuilds the list.
 
 use bevy_ecs::change_detection::DetectChanges;
 use glam::DVec3;
@@ -64,26 +64,32 @@ fn a_particle_moved_by_hand_rebuilds_the_list() {
     let mut sim = cloud(0.05);
     sim.world.resource_mut::<ParticleCache>(); // (no write: taking the arrays mutably alone must be harmless)
     sim.run_steps(3).unwrap();
-    let skin = sim.world.resource::<NeighborList>().skin_m;
     let before = builds(&sim);
     sim.run_steps(1).unwrap();
     assert_eq!(builds(&sim), before, "the cloud alone does not close the skin in one step");
 
-    // through its component, as a plugin or a restore would
+    // Through its component, as a plugin or a restore would: grain 7 put 1.95 R from grain 3, its lattice
+    // neighbour 4 R away, which it does not list (the check rebuilds only where a left-out pair may touch, so the
+    // grain must land on one; it moves 2.05 R = 4.1 skin).
+    let x3 = sim.world.resource::<ParticleCache>().pos[3];
+    assert!(sim.world.resource::<NeighborList>().pairs.binary_search(&[3, 7]).is_err());
     let mut q = sim.world.query::<(&grist::particles::ParticleIndex, &mut Position)>();
     for (i, mut x) in q.iter_mut(&mut sim.world) {
         if i.0 == 7 {
-            x.0.x += 1.5 * skin;
+            x.0 = x3 + DVec3::Y * 1.95 * R;
         }
     }
     let before = builds(&sim);
     sim.step().unwrap();
-    assert_eq!(builds(&sim), before + 1, "a component moved by 1.5 skin must rebuild the list");
+    assert_eq!(builds(&sim), before + 1, "a component moved onto a grain it does not list must rebuild the list");
 
     // in the particle arrays themselves, between steps
     sim.run_steps(2).unwrap();
     let before = builds(&sim);
-    sim.world.resource_mut::<ParticleCache>().pos[11].y -= 1.5 * skin;
+    // grain 11 put 1.95 R from grain 10, its lattice neighbour, which it does not list
+    let mut cache = sim.world.resource_mut::<ParticleCache>();
+    assert!(cache.pos[11].distance(cache.pos[10]) > 3.5 * R);
+    cache.pos[11] = cache.pos[10] + DVec3::X * 1.95 * R;
     sim.step().unwrap();
-    assert_eq!(builds(&sim), before + 1, "a position written into the arrays by 1.5 skin must rebuild the list");
+    assert_eq!(builds(&sim), before + 1, "a position written into the arrays onto a grain it does not list must rebuild the list");
 }

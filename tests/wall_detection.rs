@@ -43,7 +43,7 @@ fn verlet_agitator_lists_miss_no_blade_contact() {
     let builds = sim.world.resource::<NeighborList>().builds - builds0;
     // The check must have seen blade contacts and several rebuilds, or it proves nothing.
     assert!(blade_contacts > 100, "only {blade_contacts} blade overlaps in 600 steps");
-    assert!(builds >= 600 / 40, "only {builds} Verlet builds in 600 steps");
+    assert!(builds >= 10, "only {builds} Verlet builds in 600 steps");
     eprintln!("{checked} blade overlaps checked over 600 steps, {builds} Verlet builds");
 }
 

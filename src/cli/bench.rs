@@ -242,6 +242,8 @@ fn bench_scaling(
     for &target in &sizes {
         // the last size's simulation goes before this one is built: one size at a time in memory
         drop(largest.take());
+        // this size's peak memory, not the process's: the earlier sizes' freed memory is handed back first
+        let own_peak = crate::protocol::scaling::restart_peak_rss();
         let (mut sim, n, copies) = mixing_at_size(scene, registry, bed, target, omega, args, args.scaling_warmup)?;
         let steps = args.scaling_steps;
 
@@ -289,6 +291,9 @@ fn bench_scaling(
             println!("{n:9} particles: bytes per particle now: {}", parts.join(", "));
         }
         let rss = crate::protocol::scaling::peak_rss_bytes().unwrap_or(0);
+        if !own_peak {
+            println!("{n:9} particles: the peak below is the process's so far (its high-water mark could not be reset)");
+        }
         for (k, &t) in args.threads.iter().enumerate() {
             let rate = n as f64 * steps as f64 / best[k];
             println!(

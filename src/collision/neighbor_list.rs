@@ -1,9 +1,8 @@
 //! Broad phase: a Verlet list of candidate particle pairs, built on a uniform cell grid.
 //!
 //! A pair (i, j), i < j, is a candidate when |x_i − x_j| < r_i + r_j + skin at build time. The list is
-//! rebuilt when the two largest displacements since the last build add up to the skin (or the largest
-//! and the agitator's), so no pair that was left out can touch before the next rebuild
-//! ([`NeighborList::needs_rebuild`]). Yade's collider plays
+//! rebuilt when a pair or a wall part that was left out may touch: checked every step, grain by grain
+//! for the few that moved far since the build ([`NeighborList::needs_rebuild`]). Yade's collider plays
 //! the same role and, like it, does not change the physics (PHYSICS.md §6): contacts are decided by the
 //! exact narrow phase on every candidate pair every step.
 //!
@@ -47,6 +46,10 @@ pub struct NeighborList {
     pub angle_at_build_rad: f64,
     /// Per-task buffers of [`Self::find_agitator_parts`], kept from build to build while small.
     agitator_scratch: Vec<Vec<u16>>,
+    /// The grid of the last build's positions (no copy of them), for the rebuild check.
+    build_grid: CellGrid,
+    /// The largest radius at the last build \[m\].
+    r_max_at_build_m: f64,
 }
 
 impl NeighborList {
@@ -60,17 +63,20 @@ impl NeighborList {
     /// build and d_a the agitator's (|Δθ| · the parts' largest distance from the axis): a pair (i, j) was
     /// left out when its gap g_ij exceeded the skin s, so it can touch only once its distance has shrunk by
     /// g_ij, and that shrink is at most |Δx_i − Δx_j| ≤ d_i + d_j; a grain and a part it does not list
-    /// only once d_i + d_a ≥ s; a static wall only once d_i ≥ s. No rebuild when either bound holds:
-    /// - the two largest displacements: d₁ + d₂ < s and d₁ + d_a < s;
-    /// - the fast grains (d_i ≥ θ = s/8, [`FAST_FRACTION`]) one by one: d₁ + θ < s and θ + d_a < s (a slow
-    ///   grain can have closed no gap with anything), every pair of fast grains left out of the list has
-    ///   |Δx_i − Δx_j| < g_ij (Δx: displacement vectors; g_ij from the build's positions), and every fast
-    ///   grain with d_i + d_a ≥ s is clear, now, of every agitator part it does not list (the exact query,
-    ///   on the positions the narrow phase uses next).
+    /// only once d_i + d_a ≥ s; a static wall only once d_i ≥ s. No rebuild when
+    /// - the two largest displacements: d₁ + d₂ < s and d₁ + d_a < s; or else
+    /// - θ + d_a < s with θ = s/8 ([`FAST_FRACTION`]: a grain slower than θ can have met no part it does not
+    ///   list), and, one by one for the grains that may have closed a gap — those with d_i ≥ s/2 ("far": every
+    ///   pair with d_i + d_j ≥ s has one) and those with d_i + d_a ≥ s, at most 256 + n/128 of them —: a far grain
+    ///   is in no left-out pair with d_i + d_j ≥ s and |Δx_i − Δx_j| ≥ g_ij (Δx: displacement vectors; g_ij from
+    ///   the build's positions; its partners from the build's cell grid, kept for this), a grain with
+    ///   d_i + d_a ≥ s is clear, now, of every agitator part it does not list, and one with d_i ≥ s of every
+    ///   static wall it does not list (the exact queries, on the positions the narrow phase uses next).
     ///
     /// The grains a blade flings move far, but hardly towards each other: on the drum at 0.95 rev/s the two
     /// largest displacements at a rebuild were always two such grains, ~0.5 s each, and the first bound
-    /// alone rebuilt the list every 18.3 steps; with the second, every 29.0. (The usual criterion, some
+    /// alone rebuilt the list every 18.3 steps; with fast pairs examined one by one, every 29.0; with the far
+    /// grains' neighbours examined too (no cap at d₁ + θ < s), every ~50. (The usual criterion, some
     /// d_i ≥ s/2, is the first bound with both displacements taken as the largest: one grain flung by a
     /// blade then rebuilt the list for everyone.)
     pub fn needs_rebuild(&self, pos: &[DVec3], radius: &[f64], walls: &crate::geometry::Walls) -> bool {
@@ -112,57 +118,103 @@ impl NeighborList {
         if d1 + d2 < s && d1 + agitator_m < s {
             return false;
         }
-        // The fast grains one by one, unless a block had more than it can list (then as the two largest).
-        // The margins (10⁻⁹ s) only make the test stricter than the round-off of these sums.
+        // The fast grains one by one. The margins (10⁻⁹ s) only make the tests stricter than the round-off of
+        // these sums. A slow grain and the agitator can close the skin only once it has turned s − θ.
         let (theta, margin) = (FAST_FRACTION * s, 1e-9 * s);
-        if blocks.iter().any(|b| b.overflow) || d1 + theta + margin >= s || theta + agitator_m + margin >= s {
+        if theta + agitator_m + margin >= s {
             return true;
         }
-        // Only a grain with d_i + d₁ ≥ s can be in a pair with d_i + d_j ≥ s (the only pairs that may have closed
-        // a left-out gap), and only one with d_i + d_a ≥ s can have met an unlisted part: the others are left out
-        // before the sort (they were most of the drum's fast grains, and the sort most of this check's time).
-        // Fastest first: the pairs to examine are then the first few of each row.
-        let may_close = |di: f64| di + d1 + margin >= s || di + agitator_m + margin >= s;
-        let mut fast: Vec<(u32, f64)> = Vec::with_capacity(blocks.iter().map(|b| b.count as usize).sum());
-        for b in blocks {
-            for (&i, &di) in b.fast[..b.count as usize].iter().zip(&b.fast_m) {
-                if may_close(di) {
-                    fast.push((i, di));
+        // The grains that may have closed a gap: those with d_i ≥ (s − margin)/2 ("far": every pair with
+        // d_i + d_j ≥ s has one), and those with d_i + d_a ≥ s (with an agitator part). All are fast (θ < s/2 and
+        // θ + d_a < s), so the blocks list them; a block with more fast grains than it lists is scanned again here
+        // (128 grains), so that no block falls back on a rebuild.
+        let far_m = 0.5 * (s - margin);
+        let may_close = |di: f64| di >= far_m || di + agitator_m + margin >= s;
+        let fast_sq = self.fast_sq();
+        let mut moved: Vec<(u32, f64)> = Vec::new();
+        for (b, block) in blocks.iter().enumerate() {
+            if block.overflow {
+                let first = b * MOVED_BLOCK;
+                for p in first..(first + MOVED_BLOCK).min(pos.len()) {
+                    // the operations of `MovedBlock::of`: the same grains, the same displacements
+                    let d2 = (pos[p] - self.pos_at_build[p]).length_squared();
+                    if d2 >= fast_sq && may_close(d2.sqrt()) {
+                        moved.push((p as u32, d2.sqrt()));
+                    }
+                }
+            } else {
+                for (&i, &di) in block.fast[..block.count as usize].iter().zip(&block.fast_m) {
+                    if may_close(di) {
+                        moved.push((i, di));
+                    }
                 }
             }
         }
-        fast.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
-        // A fast grain that, with the agitator's turn, may have closed the reach to a part it does not list:
-        // its gap to every such part, now (the positions the narrow phase is about to use), must be open.
-        for &(i, _) in fast.iter().take_while(|(_, di)| di + agitator_m + margin >= s) {
-            let (x, r, listed) = (pos[i as usize], radius[i as usize], self.agitator_near(i as usize));
-            for &id in walls.parts_near_x(x.x).iter().filter(|id| !listed.contains(id)) {
-                if walls.list[id as usize].shape.nearest(x).gap_m - r <= margin {
+        // Beyond 256 + n/128 such grains a rebuild costs less than the checks below (~0.3–1 µs a grain).
+        if moved.len() > 256 + pos.len() / 128 {
+            return true;
+        }
+        let static_near = |i: usize| self.static_near.get(i).copied().unwrap_or(0);
+        let closes = |&(i, di): &(u32, f64)| {
+            let (x, r) = (pos[i as usize], radius[i as usize]);
+            // With the agitator's turn it may have closed the reach to a part it does not list: its gap to every
+            // such part, now (the positions the narrow phase is about to use), must be open.
+            if di + agitator_m + margin >= s {
+                let listed = self.agitator_near(i as usize);
+                let mut unlisted = walls.parts_near_x(x.x).iter().filter(|id| !listed.contains(id));
+                if unlisted.any(|&id| walls.list[id as usize].shape.nearest(x).gap_m - r <= margin) {
                     return true;
                 }
             }
-        }
-        // (At most MAX_FAST_PAIRS such pairs are examined — ~0.5 ms; a bed with more rebuilds instead.)
-        const MAX_FAST_PAIRS: usize = 100_000;
-        let mut examined = 0;
-        for (k, &(i, di)) in fast.iter().enumerate() {
-            for &(j, _) in fast[k + 1..].iter().take_while(|(_, dj)| di + dj + margin >= s) {
-                examined += 1;
-                if examined > MAX_FAST_PAIRS {
-                    return true;
-                }
-                // Their distance has shrunk by at most |Δx_i − Δx_j| (≤ d_i + d_j): grains a blade flings
-                // together move far but hardly closer. A pair in the list is the narrow phase's.
-                let (a, b) = (i.min(j), i.max(j));
-                let (xi, xj) = (self.pos_at_build[a as usize], self.pos_at_build[b as usize]);
-                let gap = (xj - xi).length() - (radius[a as usize] + radius[b as usize]);
-                let closing = ((pos[a as usize] - xi) - (pos[b as usize] - xj)).length();
-                if closing + margin >= gap && self.pairs.binary_search(&[a, b]).is_err() {
+            // Having moved the skin, it may have reached a static wall it does not list.
+            if di + margin >= s {
+                let mut unlisted = walls.always.iter().enumerate().filter(|(k, _)| static_near(i as usize) & (1 << k) == 0);
+                if unlisted.any(|(_, &id)| walls.list[id as usize].shape.nearest(x).gap_m - r <= margin) {
                     return true;
                 }
             }
+            di >= far_m && self.closed_on_an_unlisted_grain(i as usize, di, d1, pos, radius, margin)
+        };
+        // In parallel where there are many (the answer does not depend on the order)
+        if moved.len() >= 64 { moved.par_iter().with_min_len(32).any(closes) } else { moved.iter().any(closes) }
+    }
+
+    /// Whether far-moved grain `i` (displacement `d_i` since the build; `d_1` the largest) is in a pair the list
+    /// left out whose gap may have closed: d_i + d_j ≥ s and |Δx_i − Δx_j| ≥ g_ij (Δx: displacements, g_ij the
+    /// build's gap). Grain j's build position then lies within r_i + r_j + d_i + d_1 of i's, so the cells of
+    /// of the build's grid give every candidate. A pair of two far grains is examined from the lower index.
+    fn closed_on_an_unlisted_grain(&self, i: usize, di: f64, d1: f64, pos: &[DVec3], radius: &[f64], margin: f64) -> bool {
+        if self.build_grid.items.len() != pos.len() {
+            return true; // no grid for these particles: rebuild
         }
-        false
+        let s = self.skin_m;
+        let far_m = 0.5 * (s - margin);
+        let (xi0, ri) = (self.pos_at_build[i], radius[i]);
+        let reach = ri + self.r_max_at_build_m + di + d1 + margin;
+        self.build_grid.any_near(xi0, reach, |j| {
+            let j = j as usize;
+            let xj0 = self.pos_at_build[j];
+            if j == i || (xj0 - xi0).length_squared() > reach * reach {
+                return false;
+            }
+            // (x − x0).length(): the bits of the blocks' displacements, so "far" is decided alike on both sides
+            let dj = (pos[j] - xj0).length();
+            if di + dj + margin < s || (dj >= far_m && j < i) {
+                return false;
+            }
+            // The distance has shrunk by at most |Δx_i − Δx_j| (≤ d_i + d_j): grains a blade flings together move
+            // far but hardly closer. A pair in the list is the narrow phase's.
+            let (a, b) = (i.min(j), i.max(j));
+            let (xa0, xb0) = (self.pos_at_build[a], self.pos_at_build[b]);
+            let gap = (xb0 - xa0).length() - (radius[a] + radius[b]);
+            let closing = ((pos[a] - xa0) - (pos[b] - xb0)).length();
+            closing + margin >= gap && self.pairs.binary_search(&[a as u32, b as u32]).is_err()
+        })
+    }
+
+    /// Heap bytes of the grid kept for the rebuild check.
+    pub fn build_grid_bytes(&self) -> usize {
+        self.build_grid.bytes()
     }
 
     /// Rebuild from the current positions and radii.
@@ -170,6 +222,11 @@ impl NeighborList {
         let new_pairs = build_pairs(pos, radius, self.skin_m);
         self.remap = Some(merge_remap(&self.pairs, &new_pairs));
         self.pairs = new_pairs;
+        // The build's grid once more, without the positions' copy: kept for the rebuild check. (Built again here,
+        // after the old list went, rather than kept from the pair search: a large run's memory peak is a rebuild.)
+        self.build_grid = CellGrid::default();
+        self.r_max_at_build_m = radius.iter().cloned().fold(0.0, f64::max);
+        self.build_grid = CellGrid::new(pos, radius, 2.0 * self.r_max_at_build_m + self.skin_m, false);
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
@@ -263,8 +320,8 @@ impl TopTwo {
 pub const FAST_FRACTION: f64 = 0.125;
 /// Particles per [`MovedBlock`]: the integrator's blocks.
 pub const MOVED_BLOCK: usize = 128;
-/// Fast grains a block lists; with more, the check falls back to the two largest displacements. (16 overflowed
-/// in most drum steps: the grains a blade flings are neighbours, and often neighbours in index too.)
+/// Fast grains a block lists; with more, the check scans the block's grains again. (16 overflowed in most drum
+/// steps: the grains a blade flings are neighbours, and often neighbours in index too.)
 const FAST_PER_BLOCK: usize = 64;
 
 /// What the rebuild check needs of a block of [`MOVED_BLOCK`] particles: its two largest squared
@@ -324,7 +381,9 @@ pub struct MovedSinceBuild {
     pub valid_for: Option<(bevy_ecs::change_detection::Tick, u64)>,
 }
 
-/// The uniform grid: particles sorted by cell.
+/// The uniform grid: particles sorted by cell. The Verlet list keeps one of its build, without the copy of
+/// positions, for the rebuild check ([`NeighborList::needs_rebuild`]): ~4 bytes a particle and one a cell.
+#[derive(Default, Debug, Clone)]
 struct CellGrid {
     origin: DVec3,
     inv_cell: f64,
@@ -338,7 +397,9 @@ struct CellGrid {
 }
 
 impl CellGrid {
-    fn new(pos: &[DVec3], radius: &[f64], cell_m: f64) -> Self {
+    /// The grid of `pos` with cells of at least `cell_m`; with `copy`, the positions and radii in cell order
+    /// (`sorted`) too.
+    fn new(pos: &[DVec3], radius: &[f64], cell_m: f64, copy: bool) -> Self {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for p in pos {
@@ -380,8 +441,34 @@ impl CellGrid {
         }
         cell_start.copy_within(0..ncell, 1);
         cell_start[0] = 0;
-        let sorted = items.iter().map(|&i| (pos[i as usize], radius[i as usize])).collect();
+        drop(cell_of);
+        let sorted = if copy { items.iter().map(|&i| (pos[i as usize], radius[i as usize])).collect() } else { Vec::new() };
         Self { origin: lo, inv_cell, dims, cell_start, items, sorted }
+    }
+
+    /// Whether `f` answers true for some particle in the cells that meet the cube of half-side `reach` about `p`
+    /// (every particle within `reach` of `p`, and others).
+    fn any_near(&self, p: DVec3, reach: f64, mut f: impl FnMut(u32) -> bool) -> bool {
+        if self.cell_start.len() < 2 {
+            return false;
+        }
+        let ([x0, y0, z0], [x1, y1, z1]) = (self.coords(p - DVec3::splat(reach)), self.coords(p + DVec3::splat(reach)));
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                let row = (z * self.dims[1] + y) * self.dims[0];
+                let (a, b) = (self.cell_start[row + x0] as usize, self.cell_start[row + x1 + 1] as usize);
+                if self.items[a..b].iter().any(|&j| f(j)) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Heap bytes.
+    fn bytes(&self) -> usize {
+        (self.cell_start.capacity() + self.items.capacity()) * std::mem::size_of::<u32>()
+            + self.sorted.capacity() * std::mem::size_of::<(DVec3, f64)>()
     }
 
     /// The cell of a position, as the grid sorted the particles (the pair search relies on a particle's
@@ -404,7 +491,7 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         return Vec::new();
     }
     let r_max = radius.iter().cloned().fold(0.0, f64::max);
-    let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin);
+    let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin, true);
     // Particles are visited in cell order over the grid's sorted copy (consecutive particles share their
     // neighbour cells), each against its own cell's later particles and the 13 "forward" neighbour cells
     // only, so every pair is tested once — half the candidates of a full 27-cell stencil with a `j > i`
@@ -632,8 +719,20 @@ mod tests {
         list.rebuild(&pos, &radius);
         pos[0].x += 0.9 * list.skin_m;
         assert!(!list.needs_rebuild(&pos, &radius, &walls));
-        pos[1].x += 0.1 * list.skin_m;
-        assert!(list.needs_rebuild(&pos, &radius, &walls), "0.9 + 0.1 skin: a left-out pair may touch");
+        // Two grains left out of the list, 1.01 skin apart, closing on each other by 0.9 and 0.1 skin: their gap is
+        // still open, which the check sees (the sum of the two largest displacements alone would rebuild); by 0.12
+        // skin more, the gap may have closed. A third grain far away moving a whole skin changes nothing.
+        let r = 0.005;
+        let (mut pos, radius) = (vec![DVec3::ZERO, DVec3::X * (2.0 * r + 1.01 * skin), DVec3::Y * 0.1], vec![r; 3]);
+        let mut list = NeighborList::with_skin(skin);
+        list.rebuild(&pos, &radius);
+        assert!(list.pairs.is_empty());
+        pos[0].x += 0.9 * skin;
+        pos[1].x -= 0.1 * skin;
+        pos[2].y += skin;
+        assert!(!list.needs_rebuild(&pos, &radius, &walls), "0.9 + 0.1 skin towards each other, gap 1.01 skin: still apart");
+        pos[1].x -= 0.012 * skin;
+        assert!(list.needs_rebuild(&pos, &radius, &walls), "closed by 1.012 skin of a 1.01 skin gap: may touch");
     }
 
     /// A slow bed (2 mm/s) with fast grains in it: a co-moving cluster of 30 (1 m/s, one direction), eight
@@ -693,7 +792,7 @@ mod tests {
                 *x += *v * dt;
             }
         }
-        assert!(touching_seen > 100 && builds > 5, "the test must see contacts and rebuilds: {touching_seen}, {builds}");
+        assert!(touching_seen > 100 && builds >= 2, "the test must see contacts and rebuilds: {touching_seen}, {builds}");
         assert!(two_largest_would > 50, "the fast-grain bound must spare rebuilds: {two_largest_would} steps");
         // the cluster alone moves 0.8 skin: fast, but its grains keep their distances
         let (mut pos, vel) = (pos, vel);
@@ -702,8 +801,10 @@ mod tests {
             *x += if (cluster..cluster + 30).contains(&k) { vel[k].normalize() * 0.8 * skin } else { DVec3::ZERO };
         }
         assert!(!list.needs_rebuild(&pos, &radius, &walls), "a cluster moving together needs no rebuild");
+        // one of them 0.9 skin, with no grain near it that it does not list: still none (the check looks at the
+        // grains near it, not only at its displacement)
         pos[cluster].x += 0.1 * skin;
-        assert!(list.needs_rebuild(&pos, &radius, &walls), "0.9 skin with slow grains about: a left-out pair may touch");
+        assert!(!list.needs_rebuild(&pos, &radius, &walls), "0.9 skin with no unlisted grain near: no left-out pair can touch");
     }
 
     /// A fast grain and an agitator part closing on each other, the part left out of the grain's list: the
@@ -747,6 +848,45 @@ mod tests {
             walls.agitator_angle_rad = -plate_x / reach;
         }
         assert!(overlaps > 5 && builds == 2, "the grain must reach the part after one build: {overlaps} overlaps, {builds} builds");
+    }
+
+    /// A grain running at a static wall it does not list (it was more than r + skin from it at the build), alone,
+    /// so no pair bound asks for a rebuild: once it has moved the skin, only the exact query of its unlisted
+    /// static walls sees it arrive. At every step where it overlaps the wall, the wall must be in its mask (set at
+    /// each build as the broad-phase system sets it).
+    #[test]
+    fn a_fast_grain_meets_an_unlisted_static_wall() {
+        use crate::geometry::{Shape, WallEntry, WallKind, Walls};
+        let (skin, r) = (0.002, 0.004);
+        let floor = WallEntry {
+            shape: Shape::Plane { point: DVec3::ZERO, normal: DVec3::Z },
+            material: 0,
+            kind: WallKind::Drum,
+            omega_rad_per_s: 0.0,
+            x_range_m: [f64::NEG_INFINITY, f64::INFINITY],
+            rho_max_m: f64::INFINITY,
+            face_normal: DVec3::Z,
+        };
+        let mut walls = Walls { list: vec![floor], ..Default::default() };
+        walls.rebuild_bins(r + skin);
+        assert_eq!(walls.always, [0]);
+        let mut pos = vec![DVec3::new(0.0, 0.0, r + 2.5 * skin)];
+        let radius = vec![r];
+        let mut list = NeighborList::with_skin(skin);
+        let (mut overlaps, mut builds) = (0, 0);
+        for step in 0..80 {
+            if list.needs_rebuild(&pos, &radius, &walls) {
+                list.rebuild(&pos, &radius);
+                list.static_near = vec![u8::from(walls.list[0].shape.nearest(pos[0]).gap_m < r + skin)];
+                builds += 1;
+            }
+            if walls.list[0].shape.nearest(pos[0]).gap_m < r {
+                overlaps += 1;
+                assert_eq!(list.static_near[0], 1, "step {step}: the grain overlaps the wall, which it does not list");
+            }
+            pos[0].z -= 0.07 * skin;
+        }
+        assert!(overlaps > 5 && builds == 2, "the grain must reach the wall after one build: {overlaps} overlaps, {builds} builds");
     }
 
     /// Across the merge's chunks (lists of ~10⁴ pairs), every slot is the old list's index of its pair.

@@ -99,7 +99,8 @@ pub fn memory_census(world: &bevy_ecs::world::World) -> Vec<(&'static str, usize
                 + l.remap.as_ref().map_or(0, bytes)
                 + bytes(&l.static_near)
                 + bytes(&l.agitator_near_start)
-                + bytes(&l.agitator_near),
+                + bytes(&l.agitator_near)
+                + l.build_grid_bytes(),
         ),
         (
             "pair contacts",
@@ -142,9 +143,25 @@ fn status_kib(key: &str) -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// Peak resident memory of this process so far (Linux `VmHWM`) \[bytes\]; None where unavailable.
+/// Peak resident memory of this process so far (Linux `VmHWM`) \[bytes\]; None where unavailable. Since the last
+/// [`restart_peak_rss`], where that succeeded.
 pub fn peak_rss_bytes() -> Option<u64> {
     status_kib("VmHWM:").map(|k| k * 1024)
+}
+
+/// Start a new peak for [`peak_rss_bytes`], for a measurement of what comes next only: hand the heap's free
+/// memory back to the system (glibc keeps freed blocks below its mmap threshold, in every thread's arena, for
+/// reuse: they stay resident) and reset the kernel's high-water mark to the resident memory now (Linux
+/// `/proc/self/clear_refs`, value 5). The scaling series calls it before each size, so that a size's peak is its
+/// own and not that of the earlier sizes' freed but retained memory. Returns false where the mark could not be
+/// reset (then the peak is the process's).
+pub fn restart_peak_rss() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free heap memory to the system; no allocation is live in what it frees.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
 #[cfg(test)]
