@@ -226,7 +226,8 @@ impl NeighborList {
         // after the old list went, rather than kept from the pair search: a large run's memory peak is a rebuild.)
         self.build_grid = CellGrid::default();
         self.r_max_at_build_m = radius.iter().cloned().fold(0.0, f64::max);
-        self.build_grid = CellGrid::new(pos, radius, 2.0 * self.r_max_at_build_m + self.skin_m, false);
+        // (At most a cell a particle: 4 B a particle for the cells, where the search's grid may have 8.)
+        self.build_grid = CellGrid::new(pos, radius, 2.0 * self.r_max_at_build_m + self.skin_m, 1, false);
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
@@ -382,7 +383,8 @@ pub struct MovedSinceBuild {
 }
 
 /// The uniform grid: particles sorted by cell. The Verlet list keeps one of its build, without the copy of
-/// positions, for the rebuild check ([`NeighborList::needs_rebuild`]): ~4 bytes a particle and one a cell.
+/// positions, for the rebuild check ([`NeighborList::needs_rebuild`]): 4 bytes a particle and 4 a cell, at most a
+/// cell a particle.
 #[derive(Default, Debug, Clone)]
 struct CellGrid {
     origin: DVec3,
@@ -397,21 +399,21 @@ struct CellGrid {
 }
 
 impl CellGrid {
-    /// The grid of `pos` with cells of at least `cell_m`; with `copy`, the positions and radii in cell order
-    /// (`sorted`) too.
-    fn new(pos: &[DVec3], radius: &[f64], cell_m: f64, copy: bool) -> Self {
+    /// The grid of `pos` with cells of at least `cell_m`, at most `cells_per_particle` cells a particle (+ 64); with
+    /// `copy`, the positions and radii in cell order (`sorted`) too.
+    fn new(pos: &[DVec3], radius: &[f64], cell_m: f64, cells_per_particle: usize, copy: bool) -> Self {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for p in pos {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
-        // Keep the grid at most ~8 cells per particle: a far-flung particle must not blow up memory.
+        // A bounded number of cells per particle: a far-flung particle must not blow up memory.
         let mut cell = cell_m;
         let dims = loop {
             let ext = (hi - lo) / cell;
             let d = [ext.x as usize + 1, ext.y as usize + 1, ext.z as usize + 1];
-            if d[0].saturating_mul(d[1]).saturating_mul(d[2]) <= 8 * pos.len() + 64 {
+            if d[0].saturating_mul(d[1]).saturating_mul(d[2]) <= cells_per_particle * pos.len() + 64 {
                 break d;
             }
             cell *= 1.5;
@@ -491,7 +493,7 @@ fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
         return Vec::new();
     }
     let r_max = radius.iter().cloned().fold(0.0, f64::max);
-    let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin, true);
+    let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin, 8, true);
     // Particles are visited in cell order over the grid's sorted copy (consecutive particles share their
     // neighbour cells), each against its own cell's later particles and the 13 "forward" neighbour cells
     // only, so every pair is tested once — half the candidates of a full 27-cell stencil with a `j > i`
