@@ -134,10 +134,10 @@ impl NeighborList {
         let mut moved: Vec<(u32, f64)> = Vec::new();
         for (b, block) in blocks.iter().enumerate() {
             if block.overflow {
-                let first = b * MOVED_BLOCK;
-                for p in first..(first + MOVED_BLOCK).min(pos.len()) {
+                let (first, end) = (b * MOVED_BLOCK, ((b + 1) * MOVED_BLOCK).min(pos.len()));
+                for (p, (x, x0)) in (first..).zip(pos[first..end].iter().zip(&self.pos_at_build[first..end])) {
                     // the operations of `MovedBlock::of`: the same grains, the same displacements
-                    let d2 = (pos[p] - self.pos_at_build[p]).length_squared();
+                    let d2 = (*x - *x0).length_squared();
                     if d2 >= fast_sq && may_close(d2.sqrt()) {
                         moved.push((p as u32, d2.sqrt()));
                     }
