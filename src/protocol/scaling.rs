@@ -169,6 +169,19 @@ mod tests {
     use super::*;
     use crate::scene::load_scene;
 
+    /// A peak restarted after 128 MiB were touched and freed is the resident memory of now, not the 128 MiB's.
+    #[test]
+    fn a_restarted_peak_forgets_freed_memory() {
+        let big: Vec<u8> = vec![1; 128 << 20];
+        assert_eq!(big.iter().step_by(4096).map(|&b| b as usize).sum::<usize>(), (128 << 20) / 4096);
+        drop(big);
+        let (Some(before), true) = (peak_rss_bytes(), restart_peak_rss()) else {
+            return; // no /proc here, or the mark cannot be reset: nothing to check
+        };
+        let after = peak_rss_bytes().unwrap();
+        assert!(after + (64 << 20) < before, "peak {before} B before the restart, {after} B after");
+    }
+
     #[test]
     fn a_tiled_scene_is_longer_with_more_stations() {
         let slice = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
