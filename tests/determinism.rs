@@ -24,6 +24,16 @@ fn run_scene_writing_back(
     effects: &[(&str, f64)],
     write_back: grist::particles::cache::StateWriteBack,
 ) -> (Vec<u64>, Vec<u64>) {
+    run_scene_prefetching(threads, skin_factor, effects, write_back, grist::particles::cache::PREFETCH_FROM_PARTICLES)
+}
+
+fn run_scene_prefetching(
+    threads: usize,
+    skin_factor: f64,
+    effects: &[(&str, f64)],
+    write_back: grist::particles::cache::StateWriteBack,
+    prefetch_from: usize,
+) -> (Vec<u64>, Vec<u64>) {
     let mut scene = load_scene(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/drum_slice.ron"))).unwrap();
     scene.file.effects = effects.iter().map(|(n, v)| grist::scene::schema::EffectSpec { name: n.to_string(), value: *v }).collect();
     scene.file.deposition.max_time_s = 0.15;
@@ -34,7 +44,9 @@ fn run_scene_writing_back(
     opts.measure_revs = 0.05;
     let (mut sim, snap, _) = deposit_and_bond(&scene, &LawRegistry::default(), &opts).unwrap();
     sim.world.insert_resource(write_back);
+    sim.world.resource_mut::<grist::particles::ParticleCache>().prefetch_from = prefetch_from;
     let r = mix_at(&mut sim, &scene, &snap, 1.27, &opts).unwrap();
+    assert_eq!(sim.world.resource::<grist::particles::ParticleCache>().prefetch_from, prefetch_from, "the run kept the setting");
     let state: Vec<u64> = sim
         .particle_states()
         .iter()
@@ -53,6 +65,18 @@ fn one_and_two_threads_give_bitwise_identical_runs() {
     let first = s1.iter().zip(&s2).position(|(a, b)| a != b);
     assert!(first.is_none(), "state differs first at component {first:?}");
     assert_eq!(t1, t2, "torque traces differ");
+}
+
+/// The hot loops' prefetch hints (on beds of 2¹⁵ grains and more, `ParticleCache::prefetch_pays`) change no
+/// bit: the small slice mixed with them on (from 0 grains) and off gives the same state and torque trace, and
+/// with them on 1 and 2 threads the same bits.
+#[test]
+fn prefetching_changes_no_bit() {
+    use grist::particles::cache::StateWriteBack::EndOfBatch;
+    let off = run_scene_prefetching(1, 0.5, &[], EndOfBatch, usize::MAX);
+    let on = run_scene_prefetching(1, 0.5, &[], EndOfBatch, 0);
+    assert!(off.0 == on.0 && off.1 == on.1, "prefetching changed the results");
+    assert!(on == run_scene_prefetching(2, 0.5, &[], EndOfBatch, 0), "with prefetching, 2 threads differ from 1");
 }
 
 /// The Verlet skin only decides which non-touching pairs are listed; forces are summed per particle in

@@ -157,6 +157,8 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     // too (64 B each) beside the growing entries set a large run's peak memory. The append loop computes
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
+    let first_slot = |chunk: usize, word: usize| chunk * FRESH_CHUNK + word * 64;
+    let prefetch = c.prefetch_pays();
     let scan_fresh = |of_slot: &[u32]| -> Vec<Vec<u32>> {
         (list.pairs.par_chunks(FRESH_CHUNK), of_slot.par_chunks(FRESH_CHUNK))
             .into_par_iter()
@@ -172,6 +174,12 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
                 // carried in a register: no store and no branch but the rare one on a word with a hit.
                 let mut hits = Vec::new();
                 for (word, (pairs, of_slot)) in pairs.chunks(64).zip(of_slot.chunks(64)).enumerate() {
+                    // the next word's partners, a word ahead (on a large bed: `ParticleCache::prefetch_pays`)
+                    if prefetch {
+                        for pair in list.pairs.get(first_slot(chunk, word + 1)..first_slot(chunk, word + 2)).unwrap_or(&[]) {
+                            c.prefetch_position(pair[1] as usize);
+                        }
+                    }
                     let mut mask = 0u64;
                     for (k, (pair, &e)) in pairs.iter().zip(of_slot).enumerate() {
                         mask |= (((e == NO_ENTRY) & touches(c, pair)) as u64) << k;

@@ -414,6 +414,7 @@ pub fn apply_contact_law<L: ContactLaw>(
     // The pair pass, then the wall pass, each parallel. (Side by side under `rayon::join`, the other thread
     // stole the wall pass first and the pair pass's tasks only after it: 2-thread Forces 7.7 µs a drum step
     // slower on average, in 12 of 14 runs of an in-process A/B.)
+    let (all_pairs, prefetch): (&[[u32; 2]], bool) = (&pc.pair, c.prefetch_pays());
     let worst_pair = {
         (
             pc.pair.par_chunks(GEOM_BLOCK),
@@ -435,6 +436,13 @@ pub fn apply_contact_law<L: ContactLaw>(
             // rare (the answer is the same: `worse` is a total order).
             .fold(|| (f64::NEG_INFINITY, usize::MAX, false), |mut worst, (block, (pairs, touch, cps, hs, outs))| {
                 let mut prev = [None; GEOM_BLOCK];
+                // The next block's partners, a block ahead of their use (on a bed larger than the cache their
+                // state comes from memory: the loads then overlap this block's work instead of stalling it).
+                if prefetch {
+                    for pair in all_pairs.get((block + 1) * GEOM_BLOCK..(block + 2) * GEOM_BLOCK).unwrap_or(&[]) {
+                        c.prefetch_partner(pair[1] as usize);
+                    }
+                }
                 for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
                     if touch[k] != Touch::None {
                         let now;

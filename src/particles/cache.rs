@@ -19,7 +19,7 @@ use glam::{DQuat, DVec3};
 use super::components::*;
 
 /// Dense particle arrays, all of length `len()`, indexed by [`ParticleIndex`].
-#[derive(Resource, Default, Debug, Clone)]
+#[derive(Resource, Debug, Clone)]
 pub struct ParticleCache {
     /// \[m\]
     pub pos: Vec<DVec3>,
@@ -41,6 +41,28 @@ pub struct ParticleCache {
     pub force: Vec<DVec3>,
     /// Reduced contact torque of the last step \[N·m\].
     pub torque: Vec<DVec3>,
+    /// From this many particles the hot loops prefetch partners' state ([`Self::prefetch_pays`]);
+    /// [`PREFETCH_FROM_PARTICLES`] unless a test sets another (0: always, to run that path on a small bed).
+    pub prefetch_from: usize,
+}
+
+impl Default for ParticleCache {
+    fn default() -> Self {
+        Self {
+            pos: Vec::new(),
+            vel: Vec::new(),
+            ang_vel: Vec::new(),
+            ori: Vec::new(),
+            radius: Vec::new(),
+            mass: Vec::new(),
+            inertia: Vec::new(),
+            material: Vec::new(),
+            kinematic: Vec::new(),
+            force: Vec::new(),
+            torque: Vec::new(),
+            prefetch_from: PREFETCH_FROM_PARTICLES,
+        }
+    }
 }
 
 impl ParticleCache {
@@ -52,6 +74,33 @@ impl ParticleCache {
     /// True when there are no particles.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
+    }
+
+    /// Whether the hot loops should prefetch contact partners' state ([`Self::prefetch_partner`]): only on a
+    /// bed whose state does not stay in the cache from one pass to the next. On the drum (3713 grains) the
+    /// hints cost ~3 % of a step and win nothing; on a tiled bed of 2.5·10⁵ grains the law pass and the
+    /// narrow phase are ~20 % shorter with them (BENCHMARKS.md, 2026-12-24, third session).
+    #[inline]
+    pub fn prefetch_pays(&self) -> bool {
+        self.len() >= self.prefetch_from
+    }
+
+    /// Ask the CPU to start loading particle `p`'s velocities (`vel`, `ang_vel`) into the cache: a hint that
+    /// changes no result. The law pass gives it for each partner of a block of contacts before evaluating
+    /// them, so that on a bed larger than the cache the partners' misses overlap instead of stalling the
+    /// law's long dependent chain one after another (BENCHMARKS.md, 2026-12-24, third session).
+    #[inline(always)]
+    pub fn prefetch_partner(&self, p: usize) {
+        prefetch(&self.pos, p);
+        prefetch(&self.vel, p);
+        prefetch(&self.ang_vel, p);
+    }
+
+    /// [`Self::prefetch_partner`] for the position and radius only (the narrow phase's distance test).
+    #[inline(always)]
+    pub fn prefetch_position(&self, p: usize) {
+        prefetch(&self.pos, p);
+        prefetch(&self.radius, p);
     }
 
     /// Resize every array to `n` particles.
@@ -68,6 +117,25 @@ impl ParticleCache {
         self.force.resize(n, DVec3::ZERO);
         self.torque.resize(n, DVec3::ZERO);
     }
+}
+
+/// From this many particles the hot loops prefetch partners' state ([`ParticleCache::prefetch_pays`]): the
+/// positions, velocities and spins of 2¹⁵ grains (2.4 MB) already exceed a core's L2 cache on the project's
+/// hosts (0.5–2 MiB), and the rest of a grain's per-step data (~0.4 kB) most of the L3 beside them.
+pub const PREFETCH_FROM_PARTICLES: usize = 1 << 15;
+
+/// A hint to load `v[k]`'s cache line (no effect on results; nothing where the CPU has no such hint, or
+/// `k` is out of range).
+#[inline(always)]
+fn prefetch<T>(v: &[T], k: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(x) = v.get(k) {
+        // SAFETY: SSE, the intrinsic's target feature, is part of every x86-64 CPU; a prefetch of any address
+        // never faults and makes no value visible to the program.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (v, k);
 }
 
 /// When the integrated state goes back to the particle components.
