@@ -78,17 +78,17 @@ impl ParticleCache {
 
     /// Whether the hot loops should prefetch contact partners' state ([`Self::prefetch_partner`]): only on a
     /// bed whose state does not stay in the cache from one pass to the next. On the drum (3713 grains) the
-    /// hints cost ~3 % of a step and win nothing; on a tiled bed of 2.5·10⁵ grains the law pass and the
-    /// narrow phase are ~20 % shorter with them (BENCHMARKS.md, 2026-12-24, third session).
+    /// hints cost ~3 % of a step and win nothing; on a tiled bed of 2.5·10⁵ grains the law pass is ~30 % and
+    /// the narrow phase ~9 % shorter with them (BENCHMARKS.md, 2026-12-24, third session).
     #[inline]
     pub fn prefetch_pays(&self) -> bool {
         self.len() >= self.prefetch_from
     }
 
-    /// Ask the CPU to start loading particle `p`'s velocities (`vel`, `ang_vel`) into the cache: a hint that
-    /// changes no result. The law pass gives it for each partner of a block of contacts before evaluating
-    /// them, so that on a bed larger than the cache the partners' misses overlap instead of stalling the
-    /// law's long dependent chain one after another (BENCHMARKS.md, 2026-12-24, third session).
+    /// Ask the CPU to start loading particle `p`'s position and velocities (`pos`, `vel`, `ang_vel`) into the
+    /// cache: a hint that changes no result. The law pass gives it for each partner of the next block of
+    /// contacts while it evaluates the current one, so that on a bed larger than the cache the partners'
+    /// misses overlap its work instead of stalling the law's long dependent chain one after another.
     #[inline(always)]
     pub fn prefetch_partner(&self, p: usize) {
         prefetch(&self.pos, p);
