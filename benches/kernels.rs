@@ -1,13 +1,15 @@
 //! Criterion benches of the hot kernels and of one full step, at several particle counts.
 //! `cargo bench --bench kernels`. The bed is a box of spheres settled under gravity (no agitator), so
-//! the numbers isolate the particle work; the whole drum is measured by `grist bench`.
+//! the numbers isolate the particle work; the whole drum is measured by `grist bench`. The `large_bed` group
+//! times the law pass and the narrow phase on the drum slice's bed tiled to 2.5·10⁵ grains, from a cold cache,
+//! with and without the partners' state prefetched (`cargo bench --bench kernels -- large_bed`).
 
 use bevy_ecs::system::RunSystemOnce;
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use grist::Sim;
 use grist::collision::NeighborList;
-use grist::contact_laws::coh_frict::{CohFrict, CohFrictParams};
+use grist::contact_laws::coh_frict::{CohFrict, CohFrictNoMoments, CohFrictParams};
 use grist::contact_laws::{ContactLawPlugin, apply_contact_law};
 use grist::core::{CoreConfig, ParticleInit};
 use grist::dynamics::Phase;
@@ -101,5 +103,70 @@ fn kernels(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, kernels);
+/// The law pass and the narrow phase's pair detection on a bed too large for the cache: the drum slice's bed
+/// tiled to 2.5·10⁵ grains and mixed for 300 steps at 0.95 rev/s (as `grist bench --scaling`; ~0.1 GB of state),
+/// with the contact partners' state prefetched and without (`ParticleCache::prefetch_from`), side by side in one
+/// process: `cargo bench --bench kernels -- large_bed`. In a run the other passes of a step push a large bed's
+/// state out of the cache before each pass comes back to it; timed back to back, one pass would keep most of it
+/// in the L3 instead. So before each timed pass a 64 MiB buffer is written (not timed): the pass starts from a
+/// cold cache, the worst case (a step's own passes leave part of the state cached). (The settled box of
+/// `kernels` is no stand-in here: its lattice order makes every partner's index a fixed offset from body 1's,
+/// a stream the hardware prefetches by itself.) The bed is built (a minute or two; the slice's deposited bed
+/// comes from `.grist_cache` when there) only when one of these benches runs.
+fn large_bed(c: &mut Criterion) {
+    const N: usize = 250_000;
+    let mut sim: Option<Sim> = None;
+    let mut flush = vec![0u8; 64 << 20];
+    let mut g = c.benchmark_group(format!("large_bed_n{N}_cold_cache"));
+    g.sample_size(10);
+    for (name, prefetch_from) in [("prefetched", 0), ("not_prefetched", usize::MAX)] {
+        g.bench_function(BenchmarkId::new("contact_forces_coh_frict", name), |b| {
+            let sim = sim.get_or_insert_with(|| tiled_slice(N));
+            sim.world.resource_mut::<ParticleCache>().prefetch_from = prefetch_from;
+            b.iter_batched(
+                || evict(&mut flush),
+                |_| sim.world.run_system_once(apply_contact_law::<CohFrictNoMoments>).unwrap(),
+                BatchSize::PerIteration,
+            )
+        });
+        g.bench_function(BenchmarkId::new("narrow_phase_pairs", name), |b| {
+            let sim = sim.get_or_insert_with(|| tiled_slice(N));
+            sim.world.resource_mut::<ParticleCache>().prefetch_from = prefetch_from;
+            b.iter_batched(
+                || evict(&mut flush),
+                |_| sim.world.run_system_once(grist::collision::narrow_phase::detect_pair_contacts).unwrap(),
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    g.finish();
+}
+
+/// The drum slice's deposited bed tiled along the axis to about `n` grains, mixed 300 steps, on one thread.
+fn tiled_slice(n: usize) -> Sim {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = grist::scene::load_scene(&root.join("scenes/drum_slice.ron")).unwrap();
+    let registry = grist::contact_laws::LawRegistry::default();
+    let mut opts = grist::protocol::RunOptions::from_scene(&scene);
+    opts.cache_dir = Some(root.join(".grist_cache"));
+    let (bed_sim, _, _) = grist::protocol::deposit_and_bond(&scene, &registry, &opts).unwrap();
+    let bed = bed_sim.world.resource::<ParticleCache>().clone();
+    drop(bed_sim);
+    let copies = (n as f64 / bed.len() as f64).round() as usize;
+    let (mut sim, _) = grist::protocol::scaling::tiled_sim(&scene, &bed, copies, &registry).unwrap();
+    sim.world.insert_resource(Phase::Mix { omega_rad_per_s: 2.0 * std::f64::consts::PI * 0.95, damping: 0.0, bond_new_contacts: true });
+    sim.run_steps(300).unwrap();
+    sim.set_threads(Some(1)).unwrap();
+    sim
+}
+
+/// Write every cache line of `buffer` (larger than the L3), so what the cache held before is gone.
+fn evict(buffer: &mut [u8]) {
+    for (k, line) in buffer.chunks_mut(64).enumerate() {
+        line[0] = k as u8;
+    }
+    std::hint::black_box(&buffer);
+}
+
+criterion_group!(benches, kernels, large_bed);
 criterion_main!(benches);
