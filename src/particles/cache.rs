@@ -85,8 +85,8 @@ impl ParticleCache {
         self.len() >= self.prefetch_from
     }
 
-    /// Ask the CPU to start loading particle `p`'s position and velocities (`pos`, `vel`, `ang_vel`) into the
-    /// cache: a hint that changes no result. The law pass gives it for each partner of the next block of
+    /// Ask the CPU to start loading particle `p`'s position, velocities and radius (`pos`, `vel`, `ang_vel`,
+    /// `radius`) into the cache: a hint that changes no result. The law pass gives it for each partner of the next block of
     /// contacts while it evaluates the current one, so that on a bed larger than the cache the partners'
     /// misses overlap its work instead of stalling the law's long dependent chain one after another.
     #[inline(always)]
@@ -94,6 +94,7 @@ impl ParticleCache {
         prefetch(&self.pos, p);
         prefetch(&self.vel, p);
         prefetch(&self.ang_vel, p);
+        prefetch(&self.radius, p);
     }
 
     /// [`Self::prefetch_partner`] for the position and radius only (the narrow phase's distance test).
