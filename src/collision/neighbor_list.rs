@@ -182,7 +182,7 @@ impl NeighborList {
     /// Whether far-moved grain `i` (displacement `d_i` since the build; `d_1` the largest) is in a pair the list
     /// left out whose gap may have closed: d_i + d_j ≥ s and |Δx_i − Δx_j| ≥ g_ij (Δx: displacements, g_ij the
     /// build's gap). Grain j's build position then lies within r_i + r_j + d_i + d_1 of i's, so the cells of
-    /// of the build's grid give every candidate. A pair of two far grains is examined from the lower index.
+    /// the build's grid give every candidate. A pair of two far grains is examined from the lower index.
     fn closed_on_an_unlisted_grain(&self, i: usize, di: f64, d1: f64, pos: &[DVec3], radius: &[f64], margin: f64) -> bool {
         if self.build_grid.items.len() != pos.len() {
             return true; // no grid for these particles: rebuild
@@ -219,13 +219,13 @@ impl NeighborList {
 
     /// Rebuild from the current positions and radii.
     pub fn rebuild(&mut self, pos: &[DVec3], radius: &[f64]) {
-        let new_pairs = build_pairs(pos, radius, self.skin_m);
+        self.r_max_at_build_m = radius.iter().cloned().fold(0.0, f64::max);
+        let new_pairs = build_pairs(pos, radius, self.r_max_at_build_m, self.skin_m);
         self.remap = Some(merge_remap(&self.pairs, &new_pairs));
         self.pairs = new_pairs;
         // The build's grid once more, without the positions' copy: kept for the rebuild check. (Built again here,
         // after the old list went, rather than kept from the pair search: a large run's memory peak is a rebuild.)
         self.build_grid = CellGrid::default();
-        self.r_max_at_build_m = radius.iter().cloned().fold(0.0, f64::max);
         // (At most a cell a particle: 4 B a particle for the cells, where the search's grid may have 8.)
         self.build_grid = CellGrid::new(pos, radius, 2.0 * self.r_max_at_build_m + self.skin_m, 1, false);
         self.pos_at_build.clear();
@@ -487,12 +487,11 @@ fn cell_coords(p: DVec3, origin: DVec3, inv_cell: f64, dims: [usize; 3]) -> [usi
     [(c.x as usize).min(dims[0] - 1), (c.y as usize).min(dims[1] - 1), (c.z as usize).min(dims[2] - 1)]
 }
 
-/// All pairs closer than r_i + r_j + skin, sorted by (i, j).
-fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<[u32; 2]> {
+/// All pairs closer than r_i + r_j + skin, sorted by (i, j); `r_max` is the largest radius.
+fn build_pairs(pos: &[DVec3], radius: &[f64], r_max: f64, skin: f64) -> Vec<[u32; 2]> {
     if pos.is_empty() {
         return Vec::new();
     }
-    let r_max = radius.iter().cloned().fold(0.0, f64::max);
     let grid = CellGrid::new(pos, radius, 2.0 * r_max + skin, 8, true);
     // Particles are visited in cell order over the grid's sorted copy (consecutive particles share their
     // neighbour cells), each against its own cell's later particles and the 13 "forward" neighbour cells
@@ -647,7 +646,7 @@ mod tests {
             radius.push(0.0045 + 0.001 * rnd());
         }
         let skin = 0.00225;
-        let fast = build_pairs(&pos, &radius, skin);
+        let fast = build_pairs(&pos, &radius, radius.iter().cloned().fold(0.0, f64::max), skin);
         let mut slow = Vec::new();
         for i in 0..pos.len() {
             for j in i + 1..pos.len() {
