@@ -33,6 +33,7 @@ fn torque_on(sim: &mut grist::Sim, index: u32) -> DVec3 {
 /// Yade c5 (PHYSICS.md §8): momentRotationLaw, αr = αtw = 2 → kr = ktw = 1.5 N·m/rad, η = 0.05 → cap
 /// 2.5e-4 N·m at Fn = 1 N. Torque on body 2 printed by Yade at iterations 11, 51 and 201.
 #[test]
+#[allow(clippy::excessive_precision)] // Yade's printed values, every digit kept
 fn moment_law_bending_and_twist_match_yade_c5() {
     let mut m = millet();
     m.moment_law = true;
@@ -63,6 +64,7 @@ fn moment_law_bending_and_twist_match_yade_c5() {
 
 /// c1 B non-fragile: under shear the bond yields at a_s + Fn tanφ = 2.37306 N and is kept (plasticity).
 #[test]
+#[allow(clippy::excessive_precision)] // Yade's printed value, every digit kept
 fn non_fragile_bond_yields_at_the_yade_plateau_and_survives() {
     let mut m = millet();
     m.fragile = false;

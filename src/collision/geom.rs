@@ -126,13 +126,14 @@ mod tests {
 
     /// PHYSICS.md §8 (c4): v·dt = 1e-8 tangential, u_n = 1e-5 → shearInc = 1.001001e-8 (ratchet α).
     #[test]
+    #[allow(clippy::excessive_precision)] // Yade's printed value, every digit kept
     fn sphere_sphere_ratchet_factor_matches_yade_c4() {
         let b1 = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
         let b2 = body(DVec3::new(0.01 - 1e-5, 0.0, 0.0), DVec3::new(0.0, 1e-3, 0.0), DVec3::ZERO);
         let d = b2.pos - b1.pos;
         let g = sphere_sphere(&b1, &b2, d / d.length(), 0.01 - d.length(), None, 1e-5);
         assert!((g.overlap_m - 1e-5).abs() < 1e-18);
-        // Yade printed shearInc = 1.001001001001001022e-08
+        // Yade printed shearInc = 1.001001001001001022e-08 (kept as printed, all 19 digits)
         assert!((g.shear_inc_m.y - 1.001001001001001022e-08).abs() < 1e-20, "{}", g.shear_inc_m.y);
         assert!(g.fresh && g.orth_axis == DVec3::ZERO);
         // contact point halfway into the overlap

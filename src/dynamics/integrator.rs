@@ -366,6 +366,7 @@ mod tests {
     use super::*;
 
     /// The one-particle leapfrog the lanes must reproduce bit for bit.
+    #[allow(clippy::too_many_arguments)] // the state and the step's constants, spelled out as the formulas use them
     fn advance_one(
         x: &mut DVec3,
         v: &mut DVec3,

@@ -23,12 +23,15 @@ pub struct DensityScale {
     pub applied: bool,
 }
 
+/// The particles whose mass and inertia the scale sets (kinematic ones keep theirs).
+type ScaledParticles<'a> = (&'a Radius, &'a MaterialId, &'a mut Mass, &'a mut Inertia);
+
 /// Set masses and inertias to f·m / m on entering / leaving the mixing phase (set `Phase`).
 pub fn apply_density_scale(
     mixing: In<bool>,
     mut ds: ResMut<DensityScale>,
     materials: Res<Materials>,
-    mut q: Query<(&Radius, &MaterialId, &mut Mass, &mut Inertia), (With<Particle>, Without<Kinematic>)>,
+    mut q: Query<ScaledParticles, (With<Particle>, Without<Kinematic>)>,
 ) {
     if *mixing == ds.applied {
         return;

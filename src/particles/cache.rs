@@ -166,6 +166,9 @@ pub type PropertyQuery<'a> = (&'a ParticleIndex, &'a Radius, &'a Mass, &'a Inert
 /// The change ticks of the properties: a particle whose properties changed since the last gather (or a new one).
 pub type PropertyTicks<'a> = (Ref<'a, Radius>, Ref<'a, Mass>, Ref<'a, Inertia>, Ref<'a, MaterialId>, Ref<'a, ParticleIndex>);
 
+/// Particles whose `Kinematic` marker was added or changed since the last gather.
+pub type KinematicFlipped = (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>);
+
 /// True when some component of the table slice changed after tick `since`: `Tick::is_newer_than` for the
 /// youngest tick of the slice, as a branch-free minimum of ages that the compiler vectorises.
 fn changed_after<T>(r: &ContiguousRef<T>, since: Tick) -> bool {
@@ -209,7 +212,7 @@ pub fn gather_particles(
     prop_ticks: Query<PropertyTicks, With<Particle>>,
     mut synced: ResMut<SyncedAt>,
     ticks: SystemChangeTick,
-    kinematic_changed: Query<(), (With<Particle>, Or<(Added<Kinematic>, Changed<Kinematic>)>)>,
+    kinematic_changed: Query<(), KinematicFlipped>,
     mut kinematic_removed: RemovedComponents<Kinematic>,
 ) {
     let n = q.iter().len();

@@ -498,6 +498,10 @@ pub struct RunOutcome {
     pub threads_taken_over: usize,
 }
 
+/// What a checkpoint holds while speeds run: the results so far (by speed) and each running speed's last saved
+/// state with its progress (by speed index).
+type CheckpointState = (Vec<Option<SpeedResult>>, std::collections::BTreeMap<usize, (Snapshot, MixProgress)>);
+
 /// The whole protocol: deposit and bond (or load the bed), then every speed of `plan` from that bed;
 /// with `checkpoint`, state is saved every `opts.checkpoint_every_s` of mixing and after every speed.
 /// `resume` continues from a checkpoint of the same scene and plan.
@@ -541,13 +545,13 @@ pub fn run_protocol(
         })
         .collect();
     // what a checkpoint holds: the results so far and each running speed's last saved state
-    let state = std::sync::Mutex::new((completed, std::collections::BTreeMap::<usize, (Snapshot, MixProgress)>::new()));
+    let state: std::sync::Mutex<CheckpointState> = std::sync::Mutex::new((completed, std::collections::BTreeMap::new()));
     for job in &jobs {
         if let Some((s, p)) = &job.resume {
             state.lock().expect("not poisoned").1.insert(job.index, (s.clone(), p.clone()));
         }
     }
-    let save = |st: &(Vec<Option<SpeedResult>>, std::collections::BTreeMap<usize, (Snapshot, MixProgress)>)| -> Result<(), RunError> {
+    let save = |st: &CheckpointState| -> Result<(), RunError> {
         let Some(path) = checkpoint else { return Ok(()) };
         let current = st.1.iter().map(|(k, (s, p))| (*k, s.clone(), p.clone())).collect();
         Checkpoint::new(scene, plan, &dep, &bed, &snap, &st.0, current).save(path).map_err(RunError::Other)?;
