@@ -152,9 +152,8 @@ fn tiled_slice(n: usize) -> Sim {
     let (bed_sim, _, _) = grist::protocol::deposit_and_bond(&scene, &registry, &opts).unwrap();
     let bed = bed_sim.world.resource::<ParticleCache>().clone();
     drop(bed_sim);
-    let copies = (n as f64 / bed.len() as f64).round() as usize;
-    let (mut sim, _) = grist::protocol::scaling::tiled_sim(&scene, &bed, copies, &registry).unwrap();
-    sim.world.insert_resource(Phase::Mix { omega_rad_per_s: 2.0 * std::f64::consts::PI * 0.95, damping: 0.0, bond_new_contacts: true });
+    let omega = 2.0 * std::f64::consts::PI * 0.95;
+    let (mut sim, _, _) = grist::protocol::scaling::tiled_mixing_sim(&scene, &bed, n, omega, &registry).unwrap();
     sim.run_steps(300).unwrap();
     sim.set_threads(Some(1)).unwrap();
     sim

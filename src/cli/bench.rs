@@ -49,7 +49,7 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
         for (k, &t) in args.threads.iter().enumerate() {
             snap.restore(&mut sim).map_err(RunError::Other)?;
             sim.set_threads(Some(t)).map_err(RunError::Other)?;
-            sim.world.insert_resource(mixing(omega));
+            sim.world.insert_resource(crate::protocol::scaling::bench_mixing(omega));
             sim.run_steps(200)?; // warm-up: contacts settle into the moving pattern, caches warm
             sim.world.resource_mut::<StepProfile>().start();
             let builds = sim.world.resource::<crate::collision::NeighborList>().builds;
@@ -108,11 +108,6 @@ pub(super) fn bench(args: BenchArgs) -> Result<(), RunError> {
     append_bench_csv(args.csv.as_deref(), &csv)
 }
 
-/// The mixing phase every benchmark times: the agitator at `omega` \[rad/s\], no damping, new contacts bonded.
-fn mixing(omega: f64) -> crate::dynamics::Phase {
-    crate::dynamics::Phase::Mix { omega_rad_per_s: omega, damping: 0.0, bond_new_contacts: true }
-}
-
 /// Keep, step by step, the shorter of `minima` and `steps` (\[ns\]; `minima` empty: the first run's).
 /// Every repetition restores the same bed and runs the same steps bit for bit, so step k is the same work
 /// in every repetition and its shortest time is the one the host disturbed least.
@@ -159,7 +154,7 @@ fn time_side_by_side(sims: &mut [crate::Sim], snap: &crate::protocol::Snapshot, 
                     let ready = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                         snap.restore(sim).map_err(RunError::Other)?;
                         sim.set_threads(Some(1)).map_err(RunError::Other)?;
-                        sim.world.insert_resource(mixing(omega));
+                        sim.world.insert_resource(crate::protocol::scaling::bench_mixing(omega));
                         sim.run_steps(200).map_err(RunError::from) // the same warm-up as above
                     }));
                     start.wait(); // wait even after a failure or a panic, so the others are not stuck
@@ -330,11 +325,8 @@ fn mixing_at_size(
     args: &BenchArgs,
     steps: u64,
 ) -> Result<(crate::Sim, usize, usize), RunError> {
-    let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
-    let (mut sim, left_out) = crate::protocol::scaling::tiled_sim(scene, bed, copies, registry)?;
-    let n = copies * bed.len() - left_out;
-    tracing::info!(copies, particles = n, left_out, "tiled bed");
-    sim.world.insert_resource(mixing(omega));
+    let (mut sim, n, copies) = crate::protocol::scaling::tiled_mixing_sim(scene, bed, target, omega, registry)?;
+    tracing::info!(copies, particles = n, left_out = copies * bed.len() - n, "tiled bed");
     sim.set_threads(Some(*args.threads.iter().max().unwrap_or(&1))).map_err(RunError::Other)?;
     sim.run_steps(steps)?;
     Ok((sim, n, copies))

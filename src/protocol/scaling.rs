@@ -63,6 +63,26 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
     Ok((sim, left_out))
 }
 
+/// `bed` tiled into about `target` grains (at least one copy) by [`tiled_sim`], set mixing at `omega_rad_per_s`
+/// ([`bench_mixing`]): (simulation, grains, copies).
+pub fn tiled_mixing_sim(
+    base: &Scene,
+    bed: &ParticleCache,
+    target: usize,
+    omega_rad_per_s: f64,
+    registry: &LawRegistry,
+) -> Result<(Sim, usize, usize), RunError> {
+    let copies = ((target as f64 / bed.len() as f64).round() as usize).max(1);
+    let (mut sim, left_out) = tiled_sim(base, bed, copies, registry)?;
+    sim.world.insert_resource(bench_mixing(omega_rad_per_s));
+    Ok((sim, copies * bed.len() - left_out, copies))
+}
+
+/// The mixing phase every benchmark times: the agitator at `omega_rad_per_s`, no damping, new contacts bonded.
+pub fn bench_mixing(omega_rad_per_s: f64) -> Phase {
+    Phase::Mix { omega_rad_per_s, damping: 0.0, bond_new_contacts: true }
+}
+
 /// Heap bytes of a vector's allocation.
 fn bytes<T>(v: &Vec<T>) -> usize {
     v.capacity() * std::mem::size_of::<T>()
