@@ -135,26 +135,38 @@ fn advance_lanes<const TURN: bool>(s: State, ld: Load, dt: f64, g: DVec3, lambda
     let mut w = [[0.0; L]; 3];
     let mut q = [[0.0; L]; 4];
     q[3] = [1.0; L];
-    let mut acc = [[0.0; L]; 3];
-    let mut alpha = [[0.0; L]; 3];
+    let mut f = [[0.0; L]; 3];
+    let mut t = [[0.0; L]; 3];
+    let (mut m, mut inertia) = ([1.0; L], [1.0; L]);
     let mut dynamic = [false; L];
     for l in 0..n {
         let (vl, wl, ql) = (s.v[l].to_array(), s.w[l].to_array(), s.q[l].to_array());
-        let (f, t, m, inertia) = (ld.f[l], ld.t[l], ld.m[l], ld.inertia[l]);
-        let a = f / m + g;
-        let al = t / inertia;
+        let (fl, tl) = (ld.f[l].to_array(), ld.t[l].to_array());
         for d in 0..3 {
             v[d][l] = vl[d];
             w[d][l] = wl[d];
-            acc[d][l] = a[d];
-            alpha[d][l] = al[d];
+            f[d][l] = fl[d];
+            t[d][l] = tl[d];
         }
         for d in 0..4 {
             q[d][l] = ql[d];
         }
+        (m[l], inertia[l]) = (ld.m[l], ld.inertia[l]);
         dynamic[l] = !ld.kinematic[l];
     }
-    // Velocities: a = F/m + g, α = T/I (computed above), damped, v += a·dt, ω += α·dt.
+    // a = F/m + g, α = T/I in lane loops of their own: the six divisions of a particle go four particles to an
+    // instruction (done in the load loop above, particle by particle, they went one at a time: Integrate ~20 µs
+    // a drum step slower on 1 thread). Each lane does glam's `f / m + g` and `t / I`: the same bits.
+    let g = g.to_array();
+    let mut acc = [[0.0; L]; 3];
+    let mut alpha = [[0.0; L]; 3];
+    for d in 0..3 {
+        for l in 0..L {
+            acc[d][l] = f[d][l] / m[l] + g[d];
+            alpha[d][l] = t[d][l] / inertia[l];
+        }
+    }
+    // Velocities: a and α damped, v += a·dt, ω += α·dt.
     if lambda != 0.0 {
         for d in 0..3 {
             for l in 0..L {
