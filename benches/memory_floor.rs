@@ -1,0 +1,157 @@
+//! The host's memory floor for a large bed: what it costs to touch the engine's per-grain state once a
+//! step when the state no longer fits in the cache, with no DEM in it. `cargo bench --bench memory_floor`.
+//!
+//! Two synthetic passes, each at 4·10³ grains (the state in the cache) and 2.5·10⁵ (in memory):
+//! - `stream_state`: read 496 B and write 280 B a grain in two plain streams — every byte of the state the
+//!   engine holds at 2.5·10⁵ grains read once (`grist bench --scaling 250000`: particle arrays 179, Verlet
+//!   list 61, pair contacts 149, reduction index 33, wall contacts 8, law history 62: 492 B a grain, rounded
+//!   up to whole words), and the step's outputs written once (x, v, ω, F, T: 120 B; a contact's point, law
+//!   output and history, 120 B, times 1.31 contacts a grain): the least any step over this state moves.
+//! - `law_like`: the law pass's layout (an entry's pair, touch, point 32 B, history 40 B, output 48 B; both
+//!   bodies' x, v, ω, r, m gathered, the partner up to 120 grains above) with a dependent chain of square
+//!   roots and divisions standing in for the law, without and with software prefetch of the entries and
+//!   partners 32 entries ahead: whether prefetching hides the memory.
+//!
+//! BENCHMARKS.md quotes its figures per grain (criterion's time ÷ grains) beside the engine's.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+
+/// Grain counts: the scaling series' ends.
+const SIZES: [usize; 2] = [4_000, 250_000];
+/// Pair contacts a grain on the tiled drum slice.
+const CONTACTS_PER_GRAIN: f64 = 1.31;
+
+fn stream_state(c: &mut Criterion) {
+    const READ_WORDS: usize = 496 / 8;
+    const WRITE_WORDS: usize = 280 / 8;
+    let mut group = c.benchmark_group("memory_floor/stream_state");
+    for n in SIZES {
+        let state = vec![1u64; n * READ_WORDS];
+        let mut outputs = vec![0u64; n * WRITE_WORDS];
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_function(BenchmarkId::from_parameter(n), |b| {
+            b.iter(|| {
+                let sum = state.iter().fold(0u64, |s, &x| s.wrapping_add(x));
+                for (k, y) in outputs.iter_mut().enumerate() {
+                    *y = y.wrapping_add(k as u64 ^ sum);
+                }
+                black_box(&outputs);
+            })
+        });
+    }
+    group.finish();
+}
+
+/// One contact's stored geometry (normal, overlap), history and output, sized as the engine's.
+#[derive(Clone, Copy, Default)]
+struct Point([f64; 4]);
+#[derive(Clone, Copy, Default)]
+struct History([f64; 5]);
+#[derive(Clone, Copy, Default)]
+struct Output([f64; 6]);
+
+/// The law pass's arrays for `n` grains.
+struct Bed {
+    pair: Vec<[u32; 2]>,
+    touch: Vec<u8>,
+    point: Vec<Point>,
+    history: Vec<History>,
+    output: Vec<Output>,
+    pos: Vec<[f64; 3]>,
+    vel: Vec<[f64; 3]>,
+    ang_vel: Vec<[f64; 3]>,
+    radius: Vec<f64>,
+    mass: Vec<f64>,
+}
+
+impl Bed {
+    fn new(n: usize) -> Self {
+        let contacts = (n as f64 * CONTACTS_PER_GRAIN) as usize;
+        let mut seed = 1u64;
+        let mut gap = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            1 + (seed >> 33) as usize % 120
+        };
+        let pair = (0..contacts)
+            .map(|e| {
+                let i = e * n / contacts;
+                [i as u32, (i + gap()).min(n - 1) as u32]
+            })
+            .collect();
+        Bed {
+            pair,
+            touch: vec![2; contacts],
+            point: vec![Point([0.0, 0.0, 1.0, 1e-5]); contacts],
+            history: vec![History::default(); contacts],
+            output: vec![Output::default(); contacts],
+            pos: vec![[0.1; 3]; n],
+            vel: vec![[0.01; 3]; n],
+            ang_vel: vec![[1.0; 3]; n],
+            radius: vec![1.0e-3; n],
+            mass: vec![1.0e-5; n],
+        }
+    }
+
+    /// One pass over the entries (returns the last output); with `AHEAD` > 0 the entry and its bodies `AHEAD` entries on are prefetched.
+    fn law_pass<const AHEAD: usize>(&mut self) -> Output {
+        for e in 0..self.pair.len() {
+            if AHEAD > 0 && e + AHEAD < self.pair.len() {
+                self.prefetch(e + AHEAD);
+            }
+            if self.touch[e] == 0 {
+                continue;
+            }
+            let [i, j] = self.pair[e].map(|p| p as usize);
+            let load = self.pos[i][0] + self.pos[j][1] + self.vel[i][0] + self.vel[j][2] + self.ang_vel[i][1] + self.ang_vel[j][0];
+            let load = load + self.radius[i] + self.radius[j] + self.mass[i] + self.mass[j] + self.point[e].0[3];
+            // ~ the law's dependent chain: six rounds of a square root and a division
+            let mut z = load;
+            for _ in 0..6 {
+                z = (z * z + 1.0).sqrt() / (z + 2.0) + z * 0.5;
+            }
+            self.point[e].0[0] = z;
+            let h = &mut self.history[e];
+            h.0[0] += z;
+            h.0[3] += load;
+            self.output[e] = Output([z, h.0[3], load, z, load, z]);
+        }
+        self.output.last().copied().unwrap_or_default()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn prefetch(&self, e: usize) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let line = |p: *const u8| {
+            // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
+        };
+        line((&self.point[e] as *const Point).cast());
+        line((&self.history[e] as *const History).cast());
+        line((&self.output[e] as *const Output).cast());
+        let [i, j] = self.pair[e].map(|p| p as usize);
+        for p in [i, j] {
+            line((&self.pos[p] as *const [f64; 3]).cast());
+            line((&self.vel[p] as *const [f64; 3]).cast());
+            line((&self.ang_vel[p] as *const [f64; 3]).cast());
+        }
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn prefetch(&self, _e: usize) {}
+}
+
+fn law_like(c: &mut Criterion) {
+    let mut group = c.benchmark_group("memory_floor/law_like");
+    for n in SIZES {
+        let mut bed = Bed::new(n);
+        group.throughput(Throughput::Elements(n as u64));
+        // the last output read back, so that the stores are observable
+        group.bench_function(BenchmarkId::new("no_prefetch", n), |b| b.iter(|| black_box(bed.law_pass::<0>().0[0])));
+        group.bench_function(BenchmarkId::new("prefetch_32_ahead", n), |b| b.iter(|| black_box(bed.law_pass::<32>().0[0])));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, stream_state, law_like);
+criterion_main!(benches);
