@@ -19,7 +19,8 @@ use std::hint::black_box;
 
 /// Grain counts: the scaling series' ends.
 const SIZES: [usize; 2] = [4_000, 250_000];
-/// Pair contacts a grain on the tiled drum slice.
+/// Pair contacts a grain: the census of `grist bench scenes/drum_slice.ron --scaling 250000` (the densest seen;
+/// 0.86–0.88 at the end of a full scaling series), the same census as the state's bytes above.
 const CONTACTS_PER_GRAIN: f64 = 1.31;
 
 fn stream_state(c: &mut Criterion) {
