@@ -279,10 +279,11 @@ fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut
                 if out[first..].iter().any(|e| e.1 == id) {
                     continue;
                 }
-                let near = w.shape.nearest(x);
-                if near.gap_m >= r {
+                // the gap alone first: most candidates do not touch, and need no normal
+                if w.shape.gap_m(x) >= r {
                     continue;
                 }
+                let near = w.shape.nearest(x);
                 let cp = ContactPoint { normal: near.normal, normal_prev: near.normal, overlap_m: r - near.gap_m };
                 out.push((p as u32, id, Touch::New, cp, NO_SLOT));
             }

@@ -162,14 +162,14 @@ impl NeighborList {
             if di + agitator_m + margin >= s {
                 let listed = self.agitator_near(i as usize);
                 let mut unlisted = walls.parts_near_x(x.x).iter().filter(|id| !listed.contains(id));
-                if unlisted.any(|&id| walls.list[id as usize].shape.nearest(x).gap_m - r <= margin) {
+                if unlisted.any(|&id| walls.list[id as usize].shape.gap_m(x) - r <= margin) {
                     return true;
                 }
             }
             // Having moved the skin, it may have reached a static wall it does not list.
             if di + margin >= s {
                 let mut unlisted = walls.always.iter().enumerate().filter(|(k, _)| static_near(i as usize) & (1 << k) == 0);
-                if unlisted.any(|(_, &id)| walls.list[id as usize].shape.nearest(x).gap_m - r <= margin) {
+                if unlisted.any(|(_, &id)| walls.list[id as usize].shape.gap_m(x) - r <= margin) {
                     return true;
                 }
             }
@@ -266,7 +266,7 @@ impl NeighborList {
                         || x.x + reach < w.x_range_m[0]
                         || x.x - reach > w.x_range_m[1]
                         || w.gap_lower_bound(x, rho) >= reach
-                        || w.shape.nearest(x).gap_m >= reach;
+                        || w.shape.gap_m(x) >= reach;
                     if !far {
                         out.push(id);
                     }
@@ -614,7 +614,7 @@ pub fn update_neighbor_list(
                 walls.always.iter().enumerate().fold(0u8, |mask, (k, &id)| {
                     let w = &walls.list[id as usize];
                     // the cheap lower bound settles most particles (those deep in the bed) without `nearest`
-                    if w.gap_lower_bound(x, rho) < reach && w.shape.nearest(x).gap_m < reach { mask | 1 << k } else { mask }
+                    if w.gap_lower_bound(x, rho) < reach && w.shape.gap_m(x) < reach { mask | 1 << k } else { mask }
                 })
             })
             .collect();
@@ -839,7 +839,7 @@ mod tests {
                 list.find_agitator_parts(&pos, &radius, &walls);
                 builds += 1;
             }
-            if walls.list[0].shape.nearest(pos[0]).gap_m < r {
+            if walls.list[0].shape.gap_m(pos[0]) < r {
                 overlaps += 1;
                 assert_eq!(list.agitator_near(0), &[0], "step {step}: the grain overlaps the part, which it does not list");
             }
@@ -878,10 +878,10 @@ mod tests {
         for step in 0..80 {
             if list.needs_rebuild(&pos, &radius, &walls) {
                 list.rebuild(&pos, &radius);
-                list.static_near = vec![u8::from(walls.list[0].shape.nearest(pos[0]).gap_m < r + skin)];
+                list.static_near = vec![u8::from(walls.list[0].shape.gap_m(pos[0]) < r + skin)];
                 builds += 1;
             }
-            if walls.list[0].shape.nearest(pos[0]).gap_m < r {
+            if walls.list[0].shape.gap_m(pos[0]) < r {
                 overlaps += 1;
                 assert_eq!(list.static_near[0], 1, "step {step}: the grain overlaps the wall, which it does not list");
             }

@@ -2,7 +2,8 @@
 //!
 //! Every shape answers [`Shape::nearest`]: the unit normal `n` pointing from the surface toward the
 //! sphere centre and the gap (distance from the surface to the centre). A sphere of radius r touches
-//! the shape when `gap < r`; the overlap is u_n = r − gap (PHYSICS.md §3, facet branch).
+//! the shape when `gap < r`; the overlap is u_n = r − gap (PHYSICS.md §3, facet branch). [`Shape::gap_m`] is
+//! that gap alone, for the tests that compare distances only.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -36,13 +37,28 @@ impl Shape {
     /// Nearest-surface query for a sphere centre at `x`.
     #[inline]
     pub fn nearest(&self, x: DVec3) -> Nearest {
+        self.query::<true>(x)
+    }
+
+    /// The gap of [`Self::nearest`] alone, the same bits: for the tests that only compare distances (the
+    /// Verlet build's reach lists, the detection's candidate parts, most of which do not touch), which then
+    /// skip the normal's divisions.
+    #[inline]
+    pub fn gap_m(&self, x: DVec3) -> f64 {
+        self.query::<false>(x).gap_m
+    }
+
+    /// [`Self::nearest`], its normal computed only when `NORMAL` (else zero): one body for both queries.
+    #[inline(always)]
+    fn query<const NORMAL: bool>(&self, x: DVec3) -> Nearest {
         match *self {
             Shape::Plane { point, normal } => Nearest { normal, gap_m: (x - point).dot(normal) },
             Shape::Trough { radius_m } => {
                 if x.z <= 0.0 {
                     let rho = (x.y * x.y + x.z * x.z).sqrt();
                     if rho > 0.0 {
-                        Nearest { normal: DVec3::new(0.0, -x.y / rho, -x.z / rho), gap_m: radius_m - rho }
+                        let normal = if NORMAL { DVec3::new(0.0, -x.y / rho, -x.z / rho) } else { DVec3::ZERO };
+                        Nearest { normal, gap_m: radius_m - rho }
                     } else {
                         // On the axis itself: every direction is as near; pick straight down (the trough bottom).
                         Nearest { normal: DVec3::Z, gap_m: radius_m }
@@ -56,7 +72,8 @@ impl Shape {
             Shape::Shaft { radius_m } => {
                 let rho = (x.y * x.y + x.z * x.z).sqrt();
                 if rho > 0.0 {
-                    Nearest { normal: DVec3::new(0.0, x.y / rho, x.z / rho), gap_m: rho - radius_m }
+                    let normal = if NORMAL { DVec3::new(0.0, x.y / rho, x.z / rho) } else { DVec3::ZERO };
+                    Nearest { normal, gap_m: rho - radius_m }
                 } else {
                     Nearest { normal: DVec3::Z, gap_m: -radius_m }
                 }
@@ -69,7 +86,7 @@ impl Shape {
                 let v = x - q;
                 let gap = v.length();
                 if gap > 0.0 {
-                    Nearest { normal: v / gap, gap_m: gap }
+                    Nearest { normal: if NORMAL { v / gap } else { DVec3::ZERO }, gap_m: gap }
                 } else {
                     // Centre exactly on the plate: the face normal (either side is as good).
                     Nearest { normal: e1.cross(e2), gap_m: 0.0 }
@@ -123,6 +140,30 @@ mod tests {
         let bottom = t.nearest(DVec3::new(0.3, 0.0, -0.12));
         assert!((bottom.gap_m - 0.005).abs() < 1e-15);
         assert_eq!(bottom.normal, DVec3::new(0.0, 0.0, 1.0));
+    }
+
+    /// `gap_m` is `nearest`'s gap bit for bit, for every shape, on and off its degenerate points.
+    #[test]
+    fn gap_alone_is_the_nearest_querys_gap_bit_for_bit() {
+        let shapes = [
+            Shape::Plane { point: DVec3::new(0.0, 0.0, -0.1), normal: DVec3::new(0.0, 0.6, 0.8) },
+            Shape::Trough { radius_m: 0.125 },
+            Shape::Shaft { radius_m: 0.015 },
+            Shape::Plate { center: DVec3::new(0.1, 0.05, 0.0), e1: DVec3::X, half1_m: 0.02, e2: DVec3::new(0.0, 0.6, 0.8), half2_m: 0.01 },
+        ];
+        let mut seed = 7u64;
+        let mut coordinate = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3
+        };
+        let mut points: Vec<DVec3> = (0..2000).map(|_| DVec3::new(coordinate(), coordinate(), coordinate())).collect();
+        // on the axis, on the plate's centre, and a NaN
+        points.extend([DVec3::new(0.2, 0.0, 0.0), DVec3::new(0.1, 0.05, 0.0), DVec3::new(f64::NAN, 0.0, 0.0)]);
+        for shape in shapes {
+            for &x in &points {
+                assert_eq!(shape.gap_m(x).to_bits(), shape.nearest(x).gap_m.to_bits(), "{shape:?} at {x}");
+            }
+        }
     }
 
     #[test]

@@ -73,7 +73,7 @@ pub fn generate_cloud(spec: &CloudSpec) -> Result<Vec<Seeded>, String> {
             for i in 0..nx.max(0) {
                 let x = clearance + i as f64 * s;
                 let c = DVec3::new(x, y, z);
-                if spec.obstacles.iter().all(|o| o.nearest(c).gap_m > clearance) {
+                if spec.obstacles.iter().all(|o| o.gap_m(c) > clearance) {
                     sites.push(c);
                     if sites.len() == spec.count {
                         break 'scan;
@@ -164,7 +164,7 @@ mod tests {
                 assert!((a[i].pos - a[j].pos).length() > a[i].radius_m + a[j].radius_m);
             }
             for w in &walls {
-                assert!(w.nearest(a[i].pos).gap_m > a[i].radius_m);
+                assert!(w.gap_m(a[i].pos) > a[i].radius_m);
             }
         }
         let too_many = CloudSpec { count: 100_000, ..spec };

@@ -44,7 +44,7 @@ pub fn tiled_sim(base: &Scene, bed: &ParticleCache, copies: usize, registry: &La
         for i in 0..bed.len() {
             let x = bed.pos[i] + dx;
             // A grain resting on a wall overlaps it by ~1 % of its radius; one a blade cuts through, by more.
-            if obstacles.iter().any(|o| o.nearest(x).gap_m < 0.95 * bed.radius[i]) {
+            if obstacles.iter().any(|o| o.gap_m(x) < 0.95 * bed.radius[i]) {
                 left_out += 1;
                 continue;
             }
