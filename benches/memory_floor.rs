@@ -10,7 +10,10 @@
 //! - `law_like`: the law pass's layout (an entry's pair, touch, point 32 B, history 40 B, output 48 B; both
 //!   bodies' x, v, ω, r, m gathered, the partner up to 120 grains above) with a dependent chain of square
 //!   roots and divisions standing in for the law, without and with software prefetch of the entries and
-//!   partners 32 entries ahead: whether prefetching hides the memory.
+//!   partners 32 entries ahead: whether prefetching hides the memory. `records_*` is the same pass with each
+//!   entry's pair, touch, point and history in one record and each grain's x, v, ω, r, m in another (three
+//!   streams instead of ten), without and with a prefetch of the partner's record: whether the engine's
+//!   one-array-per-quantity layout is what a large bed pays for.
 //!
 //! BENCHMARKS.md quotes its figures per grain (criterion's time ÷ grains) beside the engine's.
 
@@ -42,6 +45,24 @@ fn stream_state(c: &mut Criterion) {
         });
     }
     group.finish();
+}
+
+/// ~ the law's dependent chain: six rounds of a square root and a division.
+#[inline(always)]
+fn law_chain(load: f64) -> f64 {
+    let mut z = load;
+    for _ in 0..6 {
+        z = (z * z + 1.0).sqrt() / (z + 2.0) + z * 0.5;
+    }
+    z
+}
+
+/// A hint to load the cache line of `p`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn line(p: *const u8) {
+    // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
+    unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast()) }
 }
 
 /// One contact's stored geometry (normal, overlap), history and output, sized as the engine's.
@@ -106,11 +127,7 @@ impl Bed {
             let [i, j] = self.pair[e].map(|p| p as usize);
             let load = self.pos[i][0] + self.pos[j][1] + self.vel[i][0] + self.vel[j][2] + self.ang_vel[i][1] + self.ang_vel[j][0];
             let load = load + self.radius[i] + self.radius[j] + self.mass[i] + self.mass[j] + self.point[e].0[3];
-            // ~ the law's dependent chain: six rounds of a square root and a division
-            let mut z = load;
-            for _ in 0..6 {
-                z = (z * z + 1.0).sqrt() / (z + 2.0) + z * 0.5;
-            }
+            let z = law_chain(load);
             self.point[e].0[0] = z;
             let h = &mut self.history[e];
             h.0[0] += z;
@@ -122,11 +139,6 @@ impl Bed {
 
     #[cfg(target_arch = "x86_64")]
     fn prefetch(&self, e: usize) {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let line = |p: *const u8| {
-            // SAFETY: a prefetch is a hint; it reads nothing and cannot fault.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
-        };
         line((&self.point[e] as *const Point).cast());
         line((&self.history[e] as *const History).cast());
         line((&self.output[e] as *const Output).cast());
@@ -142,6 +154,83 @@ impl Bed {
     fn prefetch(&self, _e: usize) {}
 }
 
+/// A grain's state as the law pass reads it, in one record (the engine keeps one array per quantity).
+#[derive(Clone, Copy, Default)]
+struct BodyRecord {
+    pos: [f64; 3],
+    vel: [f64; 3],
+    ang_vel: [f64; 3],
+    radius: f64,
+    mass: f64,
+}
+
+/// An entry's pair, touch, point and history in one record.
+#[derive(Clone, Copy, Default)]
+struct EntryRecord {
+    pair: [u32; 2],
+    touch: u8,
+    point: Point,
+    history: History,
+}
+
+/// [`Bed`] with records instead of arrays: three streams (entries, outputs, bodies) instead of ten.
+struct RecordBed {
+    entries: Vec<EntryRecord>,
+    output: Vec<Output>,
+    bodies: Vec<BodyRecord>,
+}
+
+impl RecordBed {
+    fn new(n: usize) -> Self {
+        let b = Bed::new(n);
+        RecordBed {
+            entries: (0..b.pair.len())
+                .map(|e| EntryRecord { pair: b.pair[e], touch: b.touch[e], point: b.point[e], history: b.history[e] })
+                .collect(),
+            output: b.output.clone(),
+            bodies: (0..n)
+                .map(|p| BodyRecord { pos: b.pos[p], vel: b.vel[p], ang_vel: b.ang_vel[p], radius: b.radius[p], mass: b.mass[p] })
+                .collect(),
+        }
+    }
+
+    /// [`Bed::law_pass`] on the records: the same loads, chain and stores.
+    fn law_pass<const AHEAD: usize>(&mut self) -> Output {
+        for e in 0..self.entries.len() {
+            if AHEAD > 0 && e + AHEAD < self.entries.len() {
+                self.prefetch(e + AHEAD);
+            }
+            let en = self.entries[e];
+            if en.touch == 0 {
+                continue;
+            }
+            let [i, j] = en.pair.map(|p| p as usize);
+            let (bi, bj) = (&self.bodies[i], &self.bodies[j]);
+            let load = bi.pos[0] + bj.pos[1] + bi.vel[0] + bj.vel[2] + bi.ang_vel[1] + bj.ang_vel[0];
+            let load = load + bi.radius + bj.radius + bi.mass + bj.mass + en.point.0[3];
+            let z = law_chain(load);
+            let rec = &mut self.entries[e];
+            rec.point.0[0] = z;
+            rec.history.0[0] += z;
+            rec.history.0[3] += load;
+            self.output[e] = Output([z, rec.history.0[3], load, z, load, z]);
+        }
+        self.output.last().copied().unwrap_or_default()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn prefetch(&self, e: usize) {
+        // the partner's record only (88 B: two lines): what the engine prefetches of the partners
+        let j = self.entries[e].pair[1] as usize;
+        let bj = (&self.bodies[j] as *const BodyRecord).cast::<u8>();
+        line(bj);
+        line(bj.wrapping_add(64));
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn prefetch(&self, _e: usize) {}
+}
+
 fn law_like(c: &mut Criterion) {
     let mut group = c.benchmark_group("memory_floor/law_like");
     for n in SIZES {
@@ -150,6 +239,11 @@ fn law_like(c: &mut Criterion) {
         // the last output read back, so that the stores are observable
         group.bench_function(BenchmarkId::new("no_prefetch", n), |b| b.iter(|| black_box(bed.law_pass::<0>().0[0])));
         group.bench_function(BenchmarkId::new("prefetch_32_ahead", n), |b| b.iter(|| black_box(bed.law_pass::<32>().0[0])));
+        let mut records = RecordBed::new(n);
+        group.bench_function(BenchmarkId::new("records_no_prefetch", n), |b| b.iter(|| black_box(records.law_pass::<0>().0[0])));
+        group.bench_function(BenchmarkId::new("records_partner_prefetch_32_ahead", n), |b| {
+            b.iter(|| black_box(records.law_pass::<32>().0[0]))
+        });
     }
     group.finish();
 }
