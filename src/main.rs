@@ -22,12 +22,15 @@ fn main() {
 /// every array above it in its own mapping, returned to the OS when freed (1206 instead of 2807 bytes per
 /// particle, together with the compact contact lists), while the drum's arrays (< 1 MiB) stay on the heap:
 /// with 128 KiB they were mapped afresh at every rebuild, 6× the page faults and a lower 2-thread speed-up.
-/// Measured in BENCHMARKS.md.
+/// One heap (arena) for all threads: with a second one for the worker thread, each held its own freed blocks
+/// (25–27 bytes per particle more at the peak of the 2.5·10⁵-particle bench); a step allocates a handful of
+/// blocks, so the shared heap's lock costs nothing measurable. Measured in BENCHMARKS.md.
 fn return_large_blocks_to_the_os() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets an allocator parameter; it is called before any thread exists.
+    // SAFETY: mallopt only sets allocator parameters; it is called before any thread exists.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
+        libc::mallopt(libc::M_ARENA_MAX, 1);
     }
 }
 
