@@ -4,7 +4,7 @@ use clap::Parser;
 
 fn main() {
     stop_unless_the_cpu_runs_this_build();
-    return_large_blocks_to_the_os();
+    keep_the_heap_small();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
@@ -23,9 +23,9 @@ fn main() {
 /// particle, together with the compact contact lists), while the drum's arrays (< 1 MiB) stay on the heap:
 /// with 128 KiB they were mapped afresh at every rebuild, 6× the page faults and a lower 2-thread speed-up.
 /// One heap (arena) for all threads: with a second one for the worker thread, each held its own freed blocks
-/// (25–27 bytes per particle more at the peak of the 2.5·10⁵-particle bench); a step allocates a handful of
+/// (20–27 bytes per particle more at the peak of the 2.5·10⁵-particle bench); a step allocates a handful of
 /// blocks, so the shared heap's lock costs nothing measurable. Measured in BENCHMARKS.md.
-fn return_large_blocks_to_the_os() {
+fn keep_the_heap_small() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets allocator parameters; it is called before any thread exists.
     unsafe {
