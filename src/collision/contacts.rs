@@ -118,6 +118,11 @@ pub struct PairContacts {
     pub reorder: Option<Reorder>,
     /// Per particle, its entries in the force reduction's order ([`PairIncidence`]).
     pub incidence: PairIncidence,
+    /// Entries `0..sorted_len` are in pair order, as the last Verlet rebuild left them (those after were
+    /// appended since), and their j − i is at most `sorted_reach`: what the law pass's prefetch relies on
+    /// (a hint only: wrong values cost time, never a result). Zero when unknown (a restored state).
+    pub sorted_len: usize,
+    pub sorted_reach: u32,
 }
 
 impl PairContacts {

@@ -78,6 +78,8 @@ pub fn remap_pair_contacts(list: Res<NeighborList>, cache: Res<ParticleCache>, m
     }
     pc.remap = Some(from);
     pc.reorder = Some(reorder);
+    // the surviving entries are pairs of the list, in its order
+    (pc.sorted_len, pc.sorted_reach) = (pc.len(), list.index_reach);
 }
 
 /// Particle–particle detection and geometry (set `NarrowPhase`): update every entry (an ended or held
@@ -158,7 +160,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
     let first_slot = |chunk: usize, word: usize| chunk * FRESH_CHUNK + word * 64;
-    let prefetch = c.prefetch_pays();
+    let (prefetch, window) = (c.prefetch_pays(), c.prefetch_window(list.index_reach));
     let scan_fresh = |of_slot: &[u32]| -> Vec<Vec<u32>> {
         (list.pairs.par_chunks(FRESH_CHUNK), of_slot.par_chunks(FRESH_CHUNK))
             .into_par_iter()
@@ -174,8 +176,13 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
                 // carried in a register: no store and no branch but the rare one on a word with a hit.
                 let mut hits = Vec::new();
                 for (word, (pairs, of_slot)) in pairs.chunks(64).zip(of_slot.chunks(64)).enumerate() {
-                    // the next word's partners, a word ahead (on a large bed: `ParticleCache::prefetch_pays`)
-                    if prefetch {
+                    // On a large bed (`ParticleCache::prefetch_pays`): the grains a window above this word's, whose
+                    // lines later words' partners read — or, without a window, the next word's partners.
+                    if let Some(w) = window {
+                        let i0 = pairs[0][0] as usize;
+                        let next = list.pairs.get(first_slot(chunk, word + 1)).map_or(pairs[pairs.len() - 1][0] as usize + 1, |p| p[0] as usize);
+                        c.prefetch_grain_positions(i0 + w..next + w);
+                    } else if prefetch {
                         for pair in list.pairs.get(first_slot(chunk, word + 1)..first_slot(chunk, word + 2)).unwrap_or(&[]) {
                             c.prefetch_position(pair[1] as usize);
                         }

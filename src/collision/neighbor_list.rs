@@ -23,6 +23,9 @@ pub const NO_SLOT: u32 = u32::MAX;
 pub struct NeighborList {
     /// Candidate pairs, sorted lexicographically, i < j.
     pub pairs: Vec<[u32; 2]>,
+    /// The largest j − i of `pairs` at the last build: a particle's candidates lie at most this many indices
+    /// above it (the window the hot loops' prefetch covers, [`ParticleCache::prefetch_window`]).
+    pub index_reach: u32,
     /// Verlet skin \[m\].
     pub skin_m: f64,
     /// Particle positions at the last build.
@@ -223,6 +226,7 @@ impl NeighborList {
         let new_pairs = build_pairs(pos, radius, self.r_max_at_build_m, self.skin_m);
         self.remap = Some(merge_remap(&self.pairs, &new_pairs));
         self.pairs = new_pairs;
+        self.index_reach = self.pairs.par_iter().with_min_len(1 << 14).map(|&[i, j]| j - i).max().unwrap_or(0);
         // The build's grid once more, without the positions' copy: kept for the rebuild check. (Built again here,
         // after the old list went, rather than kept from the pair search: a large run's memory peak is a rebuild.)
         self.build_grid = CellGrid::default();
@@ -657,6 +661,21 @@ mod tests {
             }
         }
         assert_eq!(fast, slow);
+    }
+
+    /// After a rebuild `index_reach` is the largest j − i of the listed pairs (brute force).
+    #[test]
+    fn index_reach_is_the_largest_index_gap_of_the_pairs() {
+        let mut rnd = uniform(4242);
+        let pos: Vec<DVec3> = (0..500).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 0.06).collect();
+        let radius = vec![0.005; pos.len()];
+        let mut list = NeighborList::with_skin(0.002);
+        list.rebuild(&pos, &radius);
+        let brute = list.pairs.iter().map(|&[i, j]| j - i).max().unwrap();
+        assert!(list.pairs.len() > 100 && brute > 100, "a cloud with far-apart indices: {} pairs", list.pairs.len());
+        assert_eq!(list.index_reach, brute);
+        list.rebuild(&pos[..1], &radius[..1]);
+        assert_eq!(list.index_reach, 0, "no pairs");
     }
 
     #[test]

@@ -414,7 +414,8 @@ pub fn apply_contact_law<L: ContactLaw>(
     // The pair pass, then the wall pass, each parallel. (Side by side under `rayon::join`, the other thread
     // stole the wall pass first and the pair pass's tasks only after it: 2-thread Forces 7.7 µs a drum step
     // slower on average, in 12 of 14 runs of an in-process A/B.)
-    let (all_pairs, prefetch): (&[[u32; 2]], bool) = (&pc.pair, c.prefetch_pays());
+    let (all_pairs, prefetch, window) = (&pc.pair[..], c.prefetch_pays(), c.prefetch_window(pc.sorted_reach));
+    let sorted_len = pc.sorted_len.min(pc.len());
     let worst_pair = {
         (
             pc.pair.par_chunks(GEOM_BLOCK),
@@ -436,10 +437,17 @@ pub fn apply_contact_law<L: ContactLaw>(
             // rare (the answer is the same: `worse` is a total order).
             .fold(|| (f64::NEG_INFINITY, usize::MAX, false), |mut worst, (block, (pairs, touch, cps, hs, outs))| {
                 let mut prev = [None; GEOM_BLOCK];
-                // The next block's partners, a block ahead of their use (on a bed larger than the cache their
-                // state comes from memory: the loads then overlap this block's work instead of stalling it).
-                if prefetch {
-                    for pair in all_pairs.get((block + 1) * GEOM_BLOCK..(block + 2) * GEOM_BLOCK).unwrap_or(&[]) {
+                // On a bed larger than the cache the particles' state comes from memory: ask for it ahead of its
+                // use, so that the loads overlap this block's work instead of stalling it. In the sorted entries
+                // the grains a window above this block's, the lines later blocks' bodies read (one sequential
+                // stream: `ParticleCache::prefetch_window`); elsewhere the next block's partners.
+                let end = block * GEOM_BLOCK + pairs.len();
+                if let (Some(w), true) = (window, end <= sorted_len) {
+                    let i0 = pairs[0][0] as usize;
+                    let next = if end < sorted_len { all_pairs[end][0] as usize } else { pairs[pairs.len() - 1][0] as usize + 1 };
+                    c.prefetch_grains(i0 + w..next + w);
+                } else if prefetch {
+                    for pair in all_pairs.get(end..end + GEOM_BLOCK).unwrap_or(&[]) {
                         c.prefetch_partner(pair[1] as usize);
                     }
                 }

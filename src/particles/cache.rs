@@ -97,6 +97,39 @@ impl ParticleCache {
         prefetch(&self.radius, p);
     }
 
+    /// The prefetch window of the hot loops over pairs sorted by (i, j) whose j − i is at most `reach`: on a
+    /// large bed ([`Self::prefetch_pays`]), while a loop is at particle i it asks for the lines of grain
+    /// i + window, so every line a later pair reads — its body 1 or its partner, at most `reach` above — was
+    /// asked for [`PREFETCH_LEAD_PARTICLES`] grains or more before. None on a small bed, or where the reach
+    /// is so large that the window's lines would leave the cache before their use
+    /// ([`PREFETCH_REACH_MAX_PARTICLES`]): the loops then prefetch each partner.
+    ///
+    /// One sequential stream instead of a hint per partner: on the tiled bed of 2.5·10⁵ grains (reach ~460)
+    /// the law pass ~11 % and the narrow phase's pair detection ~20 % shorter than with the partners'
+    /// hints (BENCHMARKS.md, 2026-12-24, seventh session).
+    #[inline]
+    pub fn prefetch_window(&self, reach: u32) -> Option<usize> {
+        let reach = reach as usize;
+        (self.prefetch_pays() && reach <= PREFETCH_REACH_MAX_PARTICLES).then_some(reach + PREFETCH_LEAD_PARTICLES)
+    }
+
+    /// Ask the CPU to load the lines of grains `grains` (clamped to the particles) of `pos`, `vel`, `ang_vel`
+    /// and `radius`: [`Self::prefetch_partner`] for a range.
+    #[inline(always)]
+    pub fn prefetch_grains(&self, grains: std::ops::Range<usize>) {
+        prefetch_lines(&self.pos, grains.clone());
+        prefetch_lines(&self.vel, grains.clone());
+        prefetch_lines(&self.ang_vel, grains.clone());
+        prefetch_lines(&self.radius, grains);
+    }
+
+    /// [`Self::prefetch_grains`] for the position and radius only.
+    #[inline(always)]
+    pub fn prefetch_grain_positions(&self, grains: std::ops::Range<usize>) {
+        prefetch_lines(&self.pos, grains.clone());
+        prefetch_lines(&self.radius, grains);
+    }
+
     /// [`Self::prefetch_partner`] for the position and radius only (the narrow phase's distance test).
     #[inline(always)]
     pub fn prefetch_position(&self, p: usize) {
@@ -125,18 +158,53 @@ impl ParticleCache {
 /// hosts (0.5–2 MiB), and the rest of a grain's per-step data (~0.4 kB) most of the L3 beside them.
 pub const PREFETCH_FROM_PARTICLES: usize = 1 << 15;
 
+/// The lead of [`ParticleCache::prefetch_window`] beyond the reach: grains a loop sweeps while a line comes
+/// from memory (~40 ns a grain, ~100–200 ns a load). On the tiled bed windows of 512 and 1024 grains for a
+/// reach of ~460 ran alike; 2048 was slower.
+pub const PREFETCH_LEAD_PARTICLES: usize = 64;
+
+/// The largest reach [`ParticleCache::prefetch_window`] covers: a window of 4096 grains holds ~330 kB of
+/// the four arrays, within a core's L2 on the project's hosts.
+pub const PREFETCH_REACH_MAX_PARTICLES: usize = 4096;
+
+/// A hint to load the cache lines of `v[range]`, clamped to `v` (as [`prefetch`]: no effect on results).
+#[inline(always)]
+fn prefetch_lines<T>(v: &[T], range: std::ops::Range<usize>) {
+    lines_of(v, range).for_each(prefetch_address);
+}
+
+/// The addresses of the 64-byte cache lines `v[range]` (clamped to `v`) spans, first to last: element sizes
+/// need not divide 64, so an element may straddle two lines.
+#[inline(always)]
+fn lines_of<T>(v: &[T], range: std::ops::Range<usize>) -> std::iter::StepBy<std::ops::Range<usize>> {
+    let (a, b) = (range.start.min(v.len()), range.end.min(v.len()));
+    if a >= b {
+        return (0..0).step_by(64);
+    }
+    let (first, end) = (v[a..].as_ptr() as usize & !63, v[b - 1..].as_ptr() as usize + size_of::<T>());
+    (first..end).step_by(64)
+}
+
 /// A hint to load `v[k]`'s cache line (no effect on results; nothing where the CPU has no such hint, or
 /// `k` is out of range).
 #[inline(always)]
 fn prefetch<T>(v: &[T], k: usize) {
-    #[cfg(target_arch = "x86_64")]
     if let Some(x) = v.get(k) {
-        // SAFETY: SSE, the intrinsic's target feature, is part of every x86-64 CPU; a prefetch of any address
-        // never faults and makes no value visible to the program.
-        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast::<i8>()) };
+        prefetch_address(x as *const T as usize);
     }
+}
+
+/// A hint to load the cache line of address `a` (nothing where the CPU has no such hint).
+#[inline(always)]
+fn prefetch_address(a: usize) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE, the intrinsic's target feature, is part of every x86-64 CPU; a prefetch of any address
+    // never faults and makes no value visible to the program.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(a as *const i8)
+    };
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (v, k);
+    let _ = a;
 }
 
 /// When the integrated state goes back to the particle components.
@@ -370,6 +438,35 @@ mod tests {
             e.insert(Kinematic);
         }
         e.id()
+    }
+
+    /// The window covers a reach plus the lead, on a large bed only and only up to the largest reach.
+    #[test]
+    fn prefetch_window_needs_a_large_bed_and_a_bounded_reach() {
+        let mut c = ParticleCache { pos: vec![DVec3::ZERO; 10], ..Default::default() };
+        c.prefetch_from = 11;
+        assert_eq!(c.prefetch_window(100), None, "10 grains, prefetching from 11");
+        c.prefetch_from = 10;
+        assert_eq!(c.prefetch_window(100), Some(100 + PREFETCH_LEAD_PARTICLES));
+        assert_eq!(c.prefetch_window(PREFETCH_REACH_MAX_PARTICLES as u32), Some(PREFETCH_REACH_MAX_PARTICLES + PREFETCH_LEAD_PARTICLES));
+        assert_eq!(c.prefetch_window(PREFETCH_REACH_MAX_PARTICLES as u32 + 1), None);
+    }
+
+    /// The lines a range spans: every byte of its elements lies in one of them, each line once, in order; a
+    /// range past the end is clamped, an empty one spans none.
+    #[test]
+    fn lines_of_a_range_cover_its_bytes_and_no_more() {
+        let v = vec![DVec3::ZERO; 100]; // 24-byte elements: some straddle two lines
+        for (a, b) in [(0, 1), (0, 100), (2, 3), (5, 37), (99, 100), (90, 150)] {
+            let lines: Vec<usize> = lines_of(&v, a..b).collect();
+            let (lo, hi) = (v[a..].as_ptr() as usize, v[..b.min(100)].as_ptr_range().end as usize);
+            assert_eq!(lines[0], lo & !63, "{a}..{b}: the first element's line");
+            assert!(lines.windows(2).all(|w| w[1] == w[0] + 64), "{a}..{b}: consecutive lines");
+            assert!(*lines.last().unwrap() < hi && lines.last().unwrap() + 64 >= hi, "{a}..{b}: up to the last byte's line");
+        }
+        assert_eq!(lines_of(&v, 7..7).count(), 0);
+        assert_eq!(lines_of(&v, 120..130).count(), 0);
+        assert_eq!(lines_of(&v, 50..40).count(), 0);
     }
 
     /// Gather copies every particle to its index on the first run, across the two tables a `Kinematic`
