@@ -15,6 +15,7 @@ use super::neighbor_list::{NO_SLOT, NeighborList};
 use crate::geometry::Walls;
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
+use crate::particles::cache::grains_ahead;
 
 /// After a Verlet rebuild, rebuild the pair entries in the new slot order (set `BroadPhase`, after the
 /// rebuild): real and held entries follow their pair; ended ones are dropped.
@@ -179,9 +180,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
                     // On a large bed (`ParticleCache::prefetch_pays`): the grains a window above this word's, whose
                     // lines later words' partners read — or, without a window, the next word's partners.
                     if let Some(w) = window {
-                        let i0 = pairs[0][0] as usize;
-                        let next = list.pairs.get(first_slot(chunk, word + 1)).map_or(pairs[pairs.len() - 1][0] as usize + 1, |p| p[0] as usize);
-                        c.prefetch_grain_positions(i0 + w..next + w);
+                        c.prefetch_grain_positions(grains_ahead(pairs, list.pairs.get(first_slot(chunk, word + 1)), w));
                     } else if prefetch {
                         for pair in list.pairs.get(first_slot(chunk, word + 1)..first_slot(chunk, word + 2)).unwrap_or(&[]) {
                             c.prefetch_position(pair[1] as usize);

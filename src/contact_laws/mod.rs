@@ -32,6 +32,7 @@ use crate::geometry::Walls;
 use crate::materials::{Material, Materials};
 use crate::measurement::Health;
 use crate::particles::ParticleCache;
+use crate::particles::cache::grains_ahead;
 use crate::schedule::StepSystems;
 use crate::sim::{Sim, SimPlugin};
 
@@ -443,9 +444,7 @@ pub fn apply_contact_law<L: ContactLaw>(
                 // stream: `ParticleCache::prefetch_window`); elsewhere the next block's partners.
                 let end = block * GEOM_BLOCK + pairs.len();
                 if let (Some(w), true) = (window, end <= sorted_len) {
-                    let i0 = pairs[0][0] as usize;
-                    let next = if end < sorted_len { all_pairs[end][0] as usize } else { pairs[pairs.len() - 1][0] as usize + 1 };
-                    c.prefetch_grains(i0 + w..next + w);
+                    c.prefetch_grains(grains_ahead(pairs, all_pairs[..sorted_len].get(end), w));
                 } else if prefetch {
                     for pair in all_pairs.get(end..end + GEOM_BLOCK).unwrap_or(&[]) {
                         c.prefetch_partner(pair[1] as usize);

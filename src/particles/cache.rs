@@ -168,6 +168,16 @@ pub const PREFETCH_LEAD_PARTICLES: usize = 64;
 /// the four arrays, within a core's L2 on the project's hosts.
 pub const PREFETCH_REACH_MAX_PARTICLES: usize = 4096;
 
+/// The grains whose lines a loop over pairs sorted by (i, j) asks for at a block of them ([`ParticleCache::prefetch_window`]
+/// `window`): from the block's first body 1 + window to the next block's first body 1 + window (`next`, None where
+/// no sorted block follows: then past the block's last body 1). Consecutive blocks' ranges abut, so the stream asks
+/// for each grain once. `block` is not empty.
+#[inline(always)]
+pub fn grains_ahead(block: &[[u32; 2]], next: Option<&[u32; 2]>, window: usize) -> std::ops::Range<usize> {
+    let end = next.map_or(block[block.len() - 1][0] as usize + 1, |p| p[0] as usize);
+    block[0][0] as usize + window..end + window
+}
+
 /// A hint to load the cache lines of `v[range]`, clamped to `v` (as [`prefetch`]: no effect on results).
 #[inline(always)]
 fn prefetch_lines<T>(v: &[T], range: std::ops::Range<usize>) {
@@ -453,6 +463,17 @@ mod tests {
         assert_eq!(c.prefetch_window(PREFETCH_REACH_MAX_PARTICLES as u32 + 1), None);
     }
 
+    /// A block's range starts a window above its first body 1 and ends where the next block's starts (or past
+    /// its own last body 1): the ranges of consecutive blocks abut and cover every grain from the first.
+    #[test]
+    fn grains_ahead_of_consecutive_blocks_abut() {
+        let pairs: Vec<[u32; 2]> = vec![[0, 3], [0, 9], [2, 4], [2, 5], [2, 6], [5, 7], [8, 9], [8, 10]];
+        let w = 100;
+        let ranges: Vec<_> = pairs.chunks(3).enumerate().map(|(b, block)| grains_ahead(block, pairs.get(3 * (b + 1)), w)).collect();
+        assert_eq!(ranges, vec![100..102, 102..108, 108..109]);
+        assert_eq!(grains_ahead(&pairs[..2], None, 0), 0..1, "no next block: past the last body 1");
+    }
+
     /// The lines a range spans: every byte of its elements lies in one of them, each line once, in order; a
     /// range past the end is clamped, an empty one spans none.
     #[test]
@@ -467,7 +488,9 @@ mod tests {
         }
         assert_eq!(lines_of(&v, 7..7).count(), 0);
         assert_eq!(lines_of(&v, 120..130).count(), 0);
-        assert_eq!(lines_of(&v, 50..40).count(), 0);
+        #[allow(clippy::reversed_empty_ranges)] // a reversed range on purpose: it must span nothing
+        let reversed = 50..40;
+        assert_eq!(lines_of(&v, reversed).count(), 0);
     }
 
     /// Gather copies every particle to its index on the first run, across the two tables a `Kinematic`
