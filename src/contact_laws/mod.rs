@@ -441,13 +441,18 @@ pub fn apply_contact_law<L: ContactLaw>(
                 // On a bed larger than the cache the particles' state comes from memory: ask for it ahead of its
                 // use, so that the loads overlap this block's work instead of stalling it. In the sorted entries
                 // the grains a window above this block's, the lines later blocks' bodies read (one sequential
-                // stream: `ParticleCache::prefetch_window`); elsewhere the next block's partners.
+                // stream: `ParticleCache::prefetch_window`); elsewhere the next block's partners, and in the
+                // entries appended since the rebuild (in no particle order) its bodies 1 as well.
                 let end = block * GEOM_BLOCK + pairs.len();
                 if let (Some(w), true) = (window, end <= sorted_len) {
                     c.prefetch_grains(grains_ahead(pairs, all_pairs[..sorted_len].get(end), w));
                 } else if prefetch {
+                    let appended = end >= sorted_len;
                     for pair in all_pairs.get(end..end + GEOM_BLOCK).unwrap_or(&[]) {
                         c.prefetch_partner(pair[1] as usize);
+                        if appended {
+                            c.prefetch_partner(pair[0] as usize);
+                        }
                     }
                 }
                 for (k, (pair, cp)) in pairs.iter().zip(cps.iter_mut()).enumerate() {
