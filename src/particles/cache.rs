@@ -89,7 +89,8 @@ impl ParticleCache {
     /// `radius`) into the cache: a hint that changes no result. The law pass gives it for each partner of the
     /// next block of contacts while it evaluates the current one, so that on a bed larger than the cache the
     /// partners' misses overlap its work instead of stalling the law's long dependent chain one after another
-    /// — where [`Self::prefetch_window`]'s stream does not serve: the entries appended since the last rebuild.
+    /// — where [`Self::prefetch_window`]'s stream does not serve: the entries appended since the last rebuild
+    /// (for their bodies 1 too: those are in no particle order there).
     #[inline(always)]
     pub fn prefetch_partner(&self, p: usize) {
         prefetch(&self.pos, p);
