@@ -173,7 +173,8 @@ impl PairContacts {
     }
 
     /// Bring [`Self::incidence`] up to date with the entries of `n` particles: index the entries appended
-    /// since the last call, or index all of them after a rebuild, a restore or an overflow.
+    /// since the last call (laying the index out again where a particle runs out of free places), or index
+    /// all of them after a rebuild or a restore.
     pub fn update_incidence(&mut self, n: usize) {
         self.incidence.update(&self.pair, n);
     }
@@ -273,7 +274,7 @@ const INCIDENCE_SLACK: u32 = 4;
 ///
 /// Built from the entries after each Verlet rebuild with [`INCIDENCE_SLACK`] free places per particle;
 /// entries appended between rebuilds are inserted at their place, and a particle whose places run out
-/// triggers a new build.
+/// has the index laid out again around the runs as they are ([`Self::regrow`]).
 #[derive(Default, Debug, Clone)]
 pub struct PairIncidence {
     /// Particle p's places are `start[p]..start[p+1]`; the first `len[p]` are used.
@@ -283,8 +284,9 @@ pub struct PairIncidence {
     pub items: Vec<u32>,
     /// Entries `0..covered` are indexed; `None`: the index must be built.
     covered: Option<usize>,
-    /// Number of builds (for tests).
+    /// Number of builds and of regrowths (for tests).
     pub builds: u64,
+    pub regrowths: u64,
 }
 
 impl PairIncidence {
@@ -301,10 +303,11 @@ impl PairIncidence {
             Some(k) if k <= pairs.len() && self.start.len() == n + 1 => {
                 for e in k..pairs.len() {
                     let [i, j] = pairs[e];
-                    if !self.insert(pairs, j as usize, e as u32) || !self.insert(pairs, i as usize, e as u32 | BODY1) {
-                        self.build(pairs, n);
-                        return;
+                    if !(self.has_room(i as usize) && self.has_room(j as usize)) {
+                        self.regrow(&pairs[e..]);
                     }
+                    self.insert(pairs, j as usize, e as u32);
+                    self.insert(pairs, i as usize, e as u32 | BODY1);
                 }
                 self.covered = Some(pairs.len());
             }
@@ -319,12 +322,16 @@ impl PairIncidence {
         if item & BODY1 != 0 { pairs[e][1] } else { pairs[e][0] }
     }
 
-    /// Insert `item` into p's places at its partner's rank; false when p has no free place.
-    fn insert(&mut self, pairs: &[[u32; 2]], p: usize, item: u32) -> bool {
+    /// Whether particle p has a free place.
+    #[inline]
+    fn has_room(&self, p: usize) -> bool {
+        self.start[p] as usize + (self.len[p] as usize) < self.start[p + 1] as usize
+    }
+
+    /// Insert `item` into p's places at its partner's rank (p has a free place: [`Self::has_room`]).
+    fn insert(&mut self, pairs: &[[u32; 2]], p: usize, item: u32) {
+        assert!(self.has_room(p), "PairIncidence::insert: particle {p} has no free place");
         let (a, used) = (self.start[p] as usize, self.len[p] as usize);
-        if a + used == self.start[p + 1] as usize {
-            return false;
-        }
         let key = Self::partner(pairs, item);
         let mut k = a + used;
         while k > a && Self::partner(pairs, self.items[k - 1]) > key {
@@ -333,13 +340,52 @@ impl PairIncidence {
         }
         self.items[k] = item;
         self.len[p] += 1;
-        true
+    }
+
+    /// Lay the index out again, in place: each particle's run of incidences moved as it is (in partner
+    /// order already) to a place with room after it for its incidences in `pending` (the entries still to
+    /// be inserted) and [`INCIDENCE_SLACK`] free places more. Where a particle has run out of places
+    /// between rebuilds this replaces a [`Self::build`], which passes over every entry and, the entries
+    /// being no longer in pair order then, checks and sorts every run again (8–24 ms on the 2.5·10⁵-grain
+    /// bed, about three times a hundred steps; the copy into a fresh array that came first still cost ~7).
+    fn regrow(&mut self, pending: &[[u32; 2]]) {
+        let n = self.len.len();
+        let mut ends: Vec<u32> = pending.iter().flatten().copied().collect();
+        ends.sort_unstable();
+        let mut ends = ends.into_iter().peekable();
+        // A particle never gets fewer places than it had, so every run moves up (or stays): moved from the
+        // last down, none overwrites a run not yet moved.
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0u32);
+        for p in 0..n {
+            let mut places = self.len[p] as u32 + INCIDENCE_SLACK;
+            while ends.next_if_eq(&(p as u32)).is_some() {
+                places += 1;
+            }
+            let places = places.max(self.start[p + 1] - self.start[p]);
+            start.push(start[p] + places);
+        }
+        let grown = start[n] as usize - self.items.len();
+        self.items.reserve_exact(grown);
+        self.items.resize(start[n] as usize, 0);
+        for p in (0..n).rev() {
+            let (from, to) = (self.start[p] as usize, start[p] as usize);
+            if to != from {
+                // element by element, from the top (the run's old and new places may overlap): runs are a
+                // few items, for which a call of `copy_within` cost more than the move
+                for k in (0..self.len[p] as usize).rev() {
+                    self.items[to + k] = self.items[from + k];
+                }
+            }
+        }
+        self.start = start;
+        self.regrowths += 1;
     }
 
     /// Index every entry: count, leave free places, fill in entry order, then order each particle's
     /// incidences by partner (already so when the entries are sorted by pair, as after a rebuild). Called by
     /// `remap_pair_contacts` for the entries a Verlet rebuild reordered, and by [`Self::update`] when the index
-    /// does not cover the entries (a restored state, another particle count, a particle out of free places).
+    /// does not cover the entries (a restored state, another particle count).
     pub fn build(&mut self, pairs: &[[u32; 2]], n: usize) {
         assert!(pairs.len() < BODY1 as usize, "more than 2^31 pair entries");
         let mut start = vec![0u32; n + 1];
@@ -584,6 +630,44 @@ mod tests {
         }
     }
 
+    /// Random contacts appended over many steps, several per particle beyond its free places: after every
+    /// update each particle's incidences are its entries by partner, as a fresh build would list them, and
+    /// the overflows were met by regrowths, not builds.
+    #[test]
+    fn regrown_index_lists_what_a_build_lists() {
+        let n = 30u32;
+        let mut seed = 7u64;
+        let mut rand = |m: u32| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as u32) % m
+        };
+        let mut random_pairs = |count: usize, pairs: &[[u32; 2]]| -> Vec<[u32; 2]> {
+            let mut out: Vec<[u32; 2]> = Vec::new();
+            while out.len() < count {
+                let (a, b) = (rand(n), rand(n));
+                let pair = [a.min(b), a.max(b)];
+                if a != b && !pairs.contains(&pair) && !out.contains(&pair) {
+                    out.push(pair);
+                }
+            }
+            out
+        };
+        let mut pairs = random_pairs(40, &[]);
+        pairs.sort_unstable();
+        let mut inc = PairIncidence::default();
+        inc.update(&pairs, n as usize);
+        for step in 0..30 {
+            let more = random_pairs(1 + step % 7, &pairs);
+            pairs.extend(more);
+            inc.update(&pairs, n as usize);
+            for p in 0..n {
+                assert_eq!(inc.of(p as usize), &by_partner(&pairs, p)[..], "step {step}, particle {p}");
+            }
+        }
+        assert_eq!(inc.builds, 1);
+        assert!(inc.regrowths >= 2, "the appends overflowed particles' places more than once");
+    }
+
     use super::*;
 
     /// Particle p's entries ordered by partner, from scratch (what the reduction must visit).
@@ -602,7 +686,7 @@ mod tests {
     }
 
     #[test]
-    fn incidence_follows_appended_entries_and_overflows_into_a_rebuild() {
+    fn incidence_follows_appended_entries_and_overflows_into_a_regrowth() {
         let n = 6;
         // sorted, as after a Verlet rebuild
         let mut pairs = vec![[0, 2], [0, 5], [1, 2], [2, 3], [3, 5]];
@@ -619,10 +703,17 @@ mod tests {
         for p in 0..n {
             assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
         }
-        // more new contacts of particle 4 than it has free places: a new build, same order
+        // more new contacts of particle 4 than it has free places: the index laid out again, same order
         pairs.extend([[0, 4], [1, 4], [2, 4], [3, 4], [4, 5]]);
         inc.update(&pairs, n);
-        assert_eq!(inc.builds, 2);
+        assert_eq!((inc.builds, inc.regrowths), (1, 1));
+        for p in 0..n {
+            assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
+        }
+        // and every particle has free places again
+        pairs.extend([[0, 3], [1, 5]]);
+        inc.update(&pairs, n);
+        assert_eq!((inc.builds, inc.regrowths), (1, 1), "room enough after the regrowth");
         for p in 0..n {
             assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
         }
@@ -630,11 +721,11 @@ mod tests {
         // another particle count by `update` itself
         pairs.sort_unstable();
         inc.build(&pairs, n);
-        assert_eq!(inc.builds, 3);
+        assert_eq!(inc.builds, 2);
         for p in 0..n {
             assert_eq!(inc.of(p), &by_partner(&pairs, p as u32)[..], "particle {p}");
         }
         inc.update(&pairs, n + 1);
-        assert_eq!((inc.builds, inc.of(n)), (4, &[][..]));
+        assert_eq!((inc.builds, inc.of(n)), (3, &[][..]));
     }
 }
