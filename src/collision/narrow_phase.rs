@@ -131,18 +131,43 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     // In chunks side by side (serial, this was a stretch in which the other thread waited), each listing
     // the entries it made new, in order.
     const ENTRY_CHUNK: usize = 1024;
+    let prefetch = c.prefetch_pays();
     let renew = |pair: &[[u32; 2]], touch: &mut [Touch], contact: &mut [PairPoint]| -> Vec<Vec<u32>> {
         (pair.par_chunks(ENTRY_CHUNK), touch.par_chunks_mut(ENTRY_CHUNK), contact.par_chunks_mut(ENTRY_CHUNK))
             .into_par_iter()
             .enumerate()
             .map(|(chunk, (pairs, touch, contact))| {
+                // The entries without a contact (a few per cent) are listed first and tested after: on a large bed
+                // their bodies' state comes from memory, and in one pass over the entries each test waited for its
+                // miss. Listed, their positions are asked for 24 tests ahead (in-process A/B, 2.5·10⁵ grains, 1
+                // thread: 7.2–11.4 → 3.4–5.9 ns a grain; 24 ahead ~5 % faster than 8, as fast as 64).
+                let mut idle = [0u16; ENTRY_CHUNK];
+                let mut idle_len = 0;
+                for (k, touch) in touch.iter_mut().enumerate() {
+                    let real = touch.is_real();
+                    *touch = if real { Touch::Existing } else { Touch::None };
+                    idle[idle_len] = k as u16;
+                    idle_len += usize::from(!real);
+                }
+                let idle = &idle[..idle_len];
+                const AHEAD: usize = 24;
+                let ask = |k: u16| {
+                    let [i, j] = pairs[k as usize];
+                    c.prefetch_position(i as usize);
+                    c.prefetch_position(j as usize);
+                };
+                if prefetch {
+                    idle.iter().take(AHEAD).for_each(|&k| ask(k));
+                }
                 let mut out = Vec::new();
-                for (k, ((pair, touch), contact)) in pairs.iter().zip(touch.iter_mut()).zip(contact.iter_mut()).enumerate() {
-                    if touch.is_real() {
-                        *touch = Touch::Existing;
-                    } else if let Some((normal, overlap_m)) = touching(c, pair) {
-                        *touch = Touch::New;
-                        *contact = PairPoint { normal, overlap_m };
+                for (n, &k) in idle.iter().enumerate() {
+                    if let (true, Some(&ahead)) = (prefetch, idle.get(n + AHEAD)) {
+                        ask(ahead);
+                    }
+                    let k = k as usize;
+                    if let Some((normal, overlap_m)) = touching(c, &pairs[k]) {
+                        touch[k] = Touch::New;
+                        contact[k] = PairPoint { normal, overlap_m };
                         out.push((chunk * ENTRY_CHUNK + k) as u32);
                     }
                 }
@@ -161,7 +186,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     // the geometry again: the same operations on the same inputs, so the same bits.
     const FRESH_CHUNK: usize = 1024;
     let first_slot = |chunk: usize, word: usize| chunk * FRESH_CHUNK + word * 64;
-    let (prefetch, window) = (c.prefetch_pays(), c.prefetch_window(list.index_reach));
+    let window = c.prefetch_window(list.index_reach);
     let scan_fresh = |of_slot: &[u32]| -> Vec<Vec<u32>> {
         (list.pairs.par_chunks(FRESH_CHUNK), of_slot.par_chunks(FRESH_CHUNK))
             .into_par_iter()
@@ -331,6 +356,48 @@ fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pass over the entries: real ones become `Existing`, those without a contact `New` exactly where
+    /// their pair touches, listed ascending in `new_slots` — across its 1024-entry chunks, with more entries
+    /// without a contact in a chunk than its prefetch runs ahead, and the prefetch on and off.
+    #[test]
+    fn entries_without_a_contact_become_new_exactly_where_their_pair_touches() {
+        let mut c = ParticleCache::default();
+        c.resize(3);
+        c.radius = vec![1.0; 3];
+        c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0]; // 0–1 overlap, 0–2 apart
+        let entries = 2500;
+        let idle = |e: usize| !e.is_multiple_of(4); // three quarters without a contact: hundreds a chunk
+        let touching = |e: usize| e.is_multiple_of(5) || e % 1024 == 1023;
+        let mut list = NeighborList::with_skin(0.1);
+        let mut pc = PairContacts::default();
+        for e in 0..entries {
+            let (pair, touch) = (if touching(e) { [0, 1] } else { [0, 2] }, if idle(e) { Touch::None } else { Touch::New });
+            list.pairs.push(pair);
+            let e = pc.push(pair, touch, PairPoint { normal: DVec3::X, overlap_m: 0.5 });
+            pc.of_slot.push(e);
+        }
+        let want: Vec<u32> = (0..entries).filter(|&e| idle(e) && touching(e)).map(|e| e as u32).collect();
+        assert!(want.contains(&1023) && want.contains(&2047), "hits at the chunks' last entries");
+        for (threads, prefetch_from) in [(1, 0), (2, 0), (1, usize::MAX)] {
+            let (mut pc, mut c) = (pc.clone(), c.clone());
+            c.prefetch_from = prefetch_from;
+            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| pair_contacts(&list, &c, &mut pc));
+            assert_eq!(pc.new_slots, want, "{threads} thread(s), prefetch from {prefetch_from}");
+            for e in 0..entries {
+                let expect = match (idle(e), touching(e)) {
+                    (false, _) => Touch::Existing,
+                    (true, true) => Touch::New,
+                    (true, false) => Touch::None,
+                };
+                assert_eq!(pc.touch[e], expect, "entry {e}");
+                if expect == Touch::New {
+                    assert_eq!(pc.contact[e], PairPoint { normal: DVec3::X, overlap_m: 0.5 }, "entry {e}: its geometry");
+                }
+            }
+            assert_eq!(pc.len(), entries, "every slot has its entry: nothing appended");
+        }
+    }
 
     /// The fresh-pair scan appends exactly the touching slots without an entry, in slot order, across its
     /// 64-slot words and its 1024-slot tasks (hits on the first and last slot of a word and of a task).
