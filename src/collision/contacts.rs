@@ -605,11 +605,7 @@ mod tests {
     #[test]
     fn index_of_sorted_entries_needs_no_run_sort() {
         let n = 40u32;
-        let mut seed = 99u64;
-        let mut rand = |m: u32| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 33) as u32) % m
-        };
+        let mut rand = lcg(99);
         let mut pairs: Vec<[u32; 2]> =
             (0..150).map(|_| (rand(n), rand(n))).filter(|(a, b)| a != b).map(|(a, b)| [a.min(b), a.max(b)]).collect();
         pairs.sort_unstable();
@@ -636,11 +632,7 @@ mod tests {
     #[test]
     fn regrown_index_lists_what_a_build_lists() {
         let n = 30u32;
-        let mut seed = 7u64;
-        let mut rand = |m: u32| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 33) as u32) % m
-        };
+        let mut rand = lcg(7);
         let mut random_pairs = |count: usize, pairs: &[[u32; 2]]| -> Vec<[u32; 2]> {
             let mut out: Vec<[u32; 2]> = Vec::new();
             while out.len() < count {
@@ -669,6 +661,15 @@ mod tests {
     }
 
     use super::*;
+
+    /// A seeded generator of integers below its argument (a linear congruential one: the tests need
+    /// repeatable variety, not quality).
+    fn lcg(mut seed: u64) -> impl FnMut(u32) -> u32 {
+        move |m| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as u32) % m
+        }
+    }
 
     /// Particle p's entries ordered by partner, from scratch (what the reduction must visit).
     fn by_partner(pairs: &[[u32; 2]], p: u32) -> Vec<u32> {

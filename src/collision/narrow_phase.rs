@@ -357,15 +357,21 @@ fn wall_contacts(walls: &Walls, list: &NeighborList, c: &ParticleCache, wc: &mut
 mod tests {
     use super::*;
 
+    /// Three unit spheres: pair [0, 1] overlaps (by 0.5, normal +x), pair [0, 2] is apart.
+    fn three_grains() -> ParticleCache {
+        let mut c = ParticleCache::default();
+        c.resize(3);
+        c.radius = vec![1.0; 3];
+        c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0];
+        c
+    }
+
     /// The pass over the entries: real ones become `Existing`, those without a contact `New` exactly where
     /// their pair touches, listed ascending in `new_slots` — across its 1024-entry chunks, with more entries
     /// without a contact in a chunk than its prefetch runs ahead, and the prefetch on and off.
     #[test]
     fn entries_without_a_contact_become_new_exactly_where_their_pair_touches() {
-        let mut c = ParticleCache::default();
-        c.resize(3);
-        c.radius = vec![1.0; 3];
-        c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0]; // 0–1 overlap, 0–2 apart
+        let c = three_grains();
         let entries = 2500;
         let idle = |e: usize| !e.is_multiple_of(4); // three quarters without a contact: hundreds a chunk
         let touching = |e: usize| e.is_multiple_of(5) || e % 1024 == 1023;
@@ -403,10 +409,7 @@ mod tests {
     /// 64-slot words and its 1024-slot tasks (hits on the first and last slot of a word and of a task).
     #[test]
     fn fresh_scan_appends_exactly_the_touching_slots_in_slot_order() {
-        let mut c = ParticleCache::default();
-        c.resize(3);
-        c.radius = vec![1.0; 3];
-        c.pos = vec![DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0]; // 0–1 overlap, 0–2 apart
+        let c = three_grains();
         let slots = 2600;
         let touching = |s: usize| s.is_multiple_of(7) || s % 64 == 63 || s.is_multiple_of(64) || s % 1024 == 1023 || s == slots - 1;
         let has_entry = |s: usize| s.is_multiple_of(3);
