@@ -131,6 +131,7 @@ fn pair_contacts(list: &NeighborList, c: &ParticleCache, pc: &mut PairContacts) 
     // In chunks side by side (serial, this was a stretch in which the other thread waited), each listing
     // the entries it made new, in order.
     const ENTRY_CHUNK: usize = 1024;
+    const _: () = assert!(ENTRY_CHUNK <= 1 << 16, "a chunk's entries are listed as u16");
     let prefetch = c.prefetch_pays();
     let renew = |pair: &[[u32; 2]], touch: &mut [Touch], contact: &mut [PairPoint]| -> Vec<Vec<u32>> {
         (pair.par_chunks(ENTRY_CHUNK), touch.par_chunks_mut(ENTRY_CHUNK), contact.par_chunks_mut(ENTRY_CHUNK))
